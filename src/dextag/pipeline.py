@@ -1,0 +1,152 @@
+"""`dextag demo`: the whole pipeline on the embedded default, ending in `report.md` / `report.html`.
+
+Each stage is one `dextag` command run in a subprocess (so a stage is exactly what a user would type,
+and a crash in one stage cannot corrupt another). Finished stages are recorded in `stages.json`;
+re-running skips them, so the demo is resumable. `--skip a,b` leaves stages out, `--redo a` runs again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import tyro
+
+from dextag.errors import DextagError
+from dextag.utils.atomic import write_text_atomic
+
+
+@dataclasses.dataclass
+class DemoConfig:
+    """The embedded default: small enough for a laptop CPU (≤ 15 min on 2 cores, install included)."""
+
+    out: Path = Path("runs/demo")
+    """Folder for every output of the demo."""
+    object: str = "pen"
+    """Object of the synthetic demonstrations."""
+    n_demos: int = 12
+    """Synthetic demonstrations to generate."""
+    noise: str = "paper"
+    """Measurement-noise level of the synthetic glove, tracker and pose estimator."""
+    train_task: str = "pen-pickup"
+    """Task the teacher is trained on (the short-horizon pickup task fits a CPU budget)."""
+    train_budget: str = "demo"
+    """PPO budget preset (see `dextag train --help`)."""
+    distill_budget: str = "demo"
+    """DAgger budget preset."""
+    seed: int = 0
+    skip: tuple[str, ...] = ()
+    """Stages to leave out."""
+    redo: tuple[str, ...] = ()
+    """Stages to run again even if finished."""
+
+
+@dataclasses.dataclass
+class Stage:
+    name: str
+    title: str
+    argv: list[str]
+    outputs: list[str]  # paths (relative to out) that must exist after the stage
+
+
+def stages(cfg: DemoConfig) -> list[Stage]:
+    o = cfg.out
+    data, refs, train = o / "data" / f"{cfg.object}.h5", o / "data" / f"{cfg.object}_refs.h5", o / "train"
+    s = str
+    return [
+        Stage("synth", "synthetic glove recordings → import → background calibration",
+              ["data", "synth", "--object", cfg.object, "--n", s(cfg.n_demos), "--noise", cfg.noise,
+               "--seed", s(cfg.seed), "--out", s(data)], [s(data)]),
+        Stage("validate", "schema validation", ["data", "validate", s(data)], []),
+        Stage("inspect", "dataset table", ["data", "inspect", s(data), "--out", s(o / "inspect.md")],
+              ["inspect.md"]),
+        Stage("plots", "tactile strips and trajectories",
+              ["data", "plot", s(data), "--demo", "0", "--out", s(o / "plots")], ["plots"]),
+        Stage("layout", "glove layout picture", ["data", "plot-layout", "--out", s(o / "glove_layout.png")],
+              ["glove_layout.png"]),
+        Stage("qa", "dataset QA report", ["data", "qa", s(data), "--out", s(o / "qa")], ["qa"]),
+        Stage("retarget", "kinematic retargeting → 27-D references", ["retarget", s(data), "--out", s(refs)],
+              [s(refs)]),
+        Stage("scene", "scene picture with tactile points",
+              ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], ["scene.png"]),
+        Stage("train", "tactile-guided teacher (PPO)",
+              ["train", "--task", cfg.train_task, "--refs", s(refs), "--budget", cfg.train_budget,
+               "--seed", s(cfg.seed), "--out", s(train)], [s(train)]),
+        Stage("eval", "evaluation vs the open-loop replay floor",
+              ["eval", s(train), "--video", "1", "--out", s(o / "eval")], ["eval"]),
+        Stage("distill", "DAgger student (tactile-free, point cloud)",
+              ["distill", s(train), "--budget", cfg.distill_budget, "--out", s(o / "student")], ["student"]),
+        Stage("traj", "rule-based writing trajectory", ["traj", "write", "--text", "HELLO",
+              "--out", s(o / "traj" / "hello.h5")], [s(o / "traj" / "hello.h5")]),
+    ]
+
+
+def _load_state(path: Path) -> dict:
+    if path.exists():
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError:
+            return {}
+    return {}
+
+
+def _run_stage(stage: Stage, log_path: Path) -> tuple[int, float]:
+    start = time.perf_counter()
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    with open(log_path, "w") as log:
+        proc = subprocess.run([sys.executable, "-m", "dextag.cli", *stage.argv], stdout=log,
+                              stderr=subprocess.STDOUT, env=env)
+    return proc.returncode, time.perf_counter() - start
+
+
+def run(cfg: DemoConfig) -> dict:
+    from rich.console import Console
+
+    console = Console()
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    (cfg.out / "logs").mkdir(exist_ok=True)
+    state_path = cfg.out / "stages.json"
+    state = _load_state(state_path)
+    all_stages = stages(cfg)
+    unknown = (set(cfg.skip) | set(cfg.redo)) - {s.name for s in all_stages}
+    if unknown:
+        raise DextagError(f"demo: unknown stage(s) {sorted(unknown)}; stages are {[s.name for s in all_stages]}")
+    t0 = time.perf_counter()
+    for i, stage in enumerate(all_stages, 1):
+        prefix = f"[{i:2d}/{len(all_stages)}] {stage.name:<9}"
+        if stage.name in cfg.skip:
+            console.print(f"{prefix} [yellow]skipped[/]")
+            state[stage.name] = {"status": "skipped"}
+            continue
+        if state.get(stage.name, {}).get("status") == "done" and stage.name not in cfg.redo:
+            console.print(f"{prefix} [green]done earlier[/] ({state[stage.name]['seconds']:.1f} s)")
+            continue
+        with console.status(f"{prefix} {stage.title} …"):
+            code, seconds = _run_stage(stage, cfg.out / "logs" / f"{stage.name}.log")
+        ok = code == 0
+        state[stage.name] = {"status": "done" if ok else "failed", "seconds": round(seconds, 2),
+                             "command": "dextag " + " ".join(stage.argv)}
+        write_text_atomic(state_path, json.dumps(state, indent=2))
+        if not ok:
+            tail = (cfg.out / "logs" / f"{stage.name}.log").read_text().strip().splitlines()[-5:]
+            console.print(f"{prefix} [red]failed[/] after {seconds:.1f} s (log: {cfg.out}/logs/{stage.name}.log)")
+            for line in tail:
+                console.print(f"    {line}")
+            raise DextagError(f"demo: stage {stage.name!r} failed (exit {code}); see {cfg.out}/logs/{stage.name}.log")
+        console.print(f"{prefix} [green]ok[/] {seconds:6.1f} s  {stage.title}")
+    from dextag.report import write_report
+
+    report = write_report(cfg.out, state)
+    console.print(f"report: {report} ({time.perf_counter() - t0:.0f} s this run)")
+    return state
+
+
+def main(argv: list[str]) -> int:
+    cfg = tyro.cli(DemoConfig, args=argv, description=__doc__.splitlines()[0])
+    run(cfg)
+    return 0
