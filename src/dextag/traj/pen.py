@@ -1,0 +1,127 @@
+"""Marker-pen writing: text → an object-pose trajectory with the pen tip on the table plane.
+
+The trajectory has the phases of a collected demonstration, so the student sees a familiar task:
+the pen lies on the table (`approach`), is lifted (`pickup`), turned tip-down above the first stroke
+(`reorient`), writes every stroke with its tip at z = 0 and lifts `lift_height` between strokes
+(`functional`), is laid back where it started (`place`) and left there (`release`).
+
+Pen geometry: the tip is the point `tip_offset · pen_axis` of the object frame (pen_axis is a unit
+vector in the object frame, pointing to the writing end); the pen rests on the table with its axis
+horizontal and its origin `radius` above the table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from dextag.constants import DEMO_FPS
+from dextag.errors import DextagError
+from dextag.traj.font import layout_text
+from dextag.traj.path import ObjectTrajectory, Segment, axis_angle_quat, quat_from_to, quat_mul_np, rotate_np, sample_segments
+
+
+@dataclass(frozen=True)
+class PenGeometry:
+    pen_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # object frame, towards the writing tip
+    tip_offset: float = 0.07  # m, object origin → tip along pen_axis
+    radius: float = 0.008  # m, pen body radius (rest height of the origin)
+
+
+@dataclass(frozen=True)
+class PenWritingConfig:
+    text: str = "HELLO"
+    origin: tuple[float, float] = (0.40, -0.08)  # m, world xy of the first letter's baseline start
+    letter_height: float = 0.04  # m, cap height
+    yaw: float = 0.0  # rad, direction of the baseline (0 = world +x)
+    tilt_deg: float = 15.0  # pen tilt from vertical while writing, leaning back against the writing direction
+    write_speed: float = 0.03  # m/s along a stroke
+    travel_speed: float = 0.06  # m/s between strokes (pen up)
+    lift_height: float = 0.015  # m, tip height between strokes
+    start_xy: tuple[float, float] = (0.45, 0.12)  # m, world xy where the pen lies at the start and end
+    start_yaw: float = 0.0  # rad, direction of pen_axis while lying (world z rotation from +x)
+    pickup_height: float = 0.10  # m, tip height after the pickup lift
+    hold_time: float = 1.0  # s at rest before pickup and after placing
+    transfer_time: float = 1.5  # s for pickup, reorientation and place transfers
+    fps: float = DEMO_FPS
+
+    def __post_init__(self):
+        for name in ("letter_height", "write_speed", "travel_speed", "fps", "transfer_time"):
+            if getattr(self, name) <= 0:
+                raise DextagError(f"traj:pen:{name}: expected a positive number, found {getattr(self, name)}")
+        if not 0 <= self.tilt_deg < 60:
+            raise DextagError(f"traj:pen:tilt_deg: expected 0 <= tilt < 60 degrees, found {self.tilt_deg}")
+
+
+def text_tip_path(cfg: PenWritingConfig) -> list[np.ndarray]:
+    """The strokes of `cfg.text` on the table: list of (S, 3) tip positions, m, world, z = 0."""
+    strokes, _ = layout_text(cfg.text)
+    c, s = np.cos(cfg.yaw), np.sin(cfg.yaw)
+    rot = np.array([[c, -s], [s, c]])
+    out = []
+    for st in strokes:
+        xy = (st * cfg.letter_height) @ rot.T + np.asarray(cfg.origin)
+        out.append(np.column_stack([xy, np.zeros(len(xy))]))
+    return out
+
+
+def writing_quat(geom: PenGeometry, cfg: PenWritingConfig) -> np.ndarray:
+    """Object orientation while writing: pen_axis points down, tilted by tilt_deg (top leans back)."""
+    down = quat_from_to(geom.pen_axis, (0.0, 0.0, -1.0))
+    baseline = np.array([np.cos(cfg.yaw), np.sin(cfg.yaw), 0.0])
+    side = np.cross(baseline, (0.0, 0.0, 1.0))  # tilting about this axis swings the tip forward
+    return quat_mul_np(axis_angle_quat(side * np.radians(cfg.tilt_deg)), down)
+
+
+def rest_quat(geom: PenGeometry, yaw: float) -> np.ndarray:
+    """Object orientation lying on the table: pen_axis horizontal along world yaw."""
+    return quat_from_to(geom.pen_axis, (np.cos(yaw), np.sin(yaw), 0.0))
+
+
+def object_pos_from_tip(tip: np.ndarray, quat: np.ndarray, geom: PenGeometry) -> np.ndarray:
+    """Object origin (…,3) m for a tip position (…,3) at orientation quat (4,)."""
+    return tip - rotate_np(quat, np.asarray(geom.pen_axis, np.float64) * geom.tip_offset)
+
+
+def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -> ObjectTrajectory:
+    """The whole writing trajectory sampled at cfg.fps. `pen_down` marks frames with the tip on the table."""
+    q_rest = rest_quat(geom, cfg.start_yaw)
+    q_write = writing_quat(geom, cfg)
+    rest_pos = np.array([*cfg.start_xy, geom.radius])
+
+    def at(tip, q):
+        return object_pos_from_tip(np.asarray(tip, np.float64), q, geom)
+
+    segs: list[Segment] = [Segment(rest_pos, q_rest, cfg.hold_time, "approach")]
+    segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup"))
+    strokes = text_tip_path(cfg)
+    up = np.array([0.0, 0.0, cfg.lift_height])
+    segs.append(Segment(at(strokes[0][0] + [0, 0, cfg.pickup_height], q_write), q_write, cfg.transfer_time, "reorient"))
+    segs.append(Segment(at(strokes[0][0] + up, q_write), q_write, cfg.transfer_time / 2, "reorient"))
+    prev = strokes[0][0] + up
+    for k, stroke in enumerate(strokes):
+        start = stroke[0] + up
+        if k > 0:
+            dist = np.linalg.norm(start - prev)
+            segs.append(Segment(at(start, q_write), q_write, max(dist / cfg.travel_speed, 0.2), "functional"))
+        t_lift = cfg.lift_height / (cfg.travel_speed / 2)
+        segs.append(Segment(at(stroke[0], q_write), q_write, t_lift, "functional", pen_down=False))
+        for a, b in zip(stroke[:-1], stroke[1:]):
+            dur = np.linalg.norm(b - a) / cfg.write_speed
+            segs.append(Segment(at(b, q_write), q_write, dur, "functional", "linear", pen_down=True))
+        segs.append(Segment(at(stroke[-1] + up, q_write), q_write, t_lift, "functional"))
+        prev = stroke[-1] + up
+    segs.append(Segment(at(prev + [0, 0, cfg.pickup_height - cfg.lift_height], q_write), q_write,
+                        cfg.transfer_time / 2, "place"))
+    segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "place"))
+    segs.append(Segment(rest_pos, q_rest, cfg.transfer_time, "place"))
+    segs.append(Segment(rest_pos, q_rest, cfg.hold_time, "release"))
+    params = {"config": asdict(cfg), "geometry": asdict(geom)}
+    return sample_segments(rest_pos, q_rest, segs, cfg.fps, "pen_writing", params)
+
+
+def tip_positions(traj: ObjectTrajectory, geom: PenGeometry) -> np.ndarray:
+    """(T,3) m, world: the pen tip along a trajectory (for plots and tests)."""
+    tip_obj = np.broadcast_to(np.asarray(geom.pen_axis, np.float64) * geom.tip_offset, traj.object_pos.shape)
+    return traj.object_pos + rotate_np(traj.object_quat, tip_obj)

@@ -1,0 +1,125 @@
+import numpy as np
+import pytest
+
+from dextag.errors import DextagError
+from dextag.traj.font import GLYPHS, glyph, layout_text
+from dextag.traj.hammer import HammerGeometry, HammerSwingConfig, plan_hammer_swings
+from dextag.traj.path import ObjectTrajectory, Segment, quat_from_to, rotate_np, sample_segments
+from dextag.traj.pen import PenGeometry, PenWritingConfig, plan_pen_writing, text_tip_path, tip_positions
+
+
+def test_font_covers_letters_and_digits_inside_the_glyph_box():
+    assert set(GLYPHS) == set("ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789")
+    for c in GLYPHS:
+        width, strokes = glyph(c)
+        assert strokes, c
+        for s in strokes:
+            assert s.ndim == 2 and s.shape[1] == 2 and len(s) >= 2, c
+            assert s[:, 1].min() >= -1e-9 and s[:, 1].max() <= 1 + 1e-9, c
+            assert s[:, 0].min() >= -1e-9 and s[:, 0].max() <= width + 1e-9, c
+    # curves are polylines through arc samples at <= 10 degrees: O is a closed 36-gon
+    (o,) = glyph("O")[1]
+    assert len(o) == 37 and np.allclose(o[0], o[-1])
+    assert np.allclose(np.hypot((o[:, 0] - 0.4) / 0.4, (o[:, 1] - 0.5) / 0.5), 1.0)
+
+
+def test_layout_spaces_letters_and_rejects_unknown_characters():
+    strokes, width = layout_text("HI")
+    # H is 0.6 wide, gap 0.25, I is 0.3 wide -> 1.15
+    assert width == pytest.approx(1.15)
+    assert len(strokes) == 3 + 3
+    assert min(s[:, 0].min() for s in strokes[3:]) == pytest.approx(0.85)
+    with pytest.raises(DextagError, match="found '!'"):
+        layout_text("HI!")
+    with pytest.raises(DextagError):
+        layout_text("   ")
+
+
+def test_quat_from_to_hand_values():
+    q = quat_from_to([1, 0, 0], [0, 1, 0])  # +90 deg about z
+    np.testing.assert_allclose(q, [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)], atol=1e-12)
+    q = quat_from_to([0, 0, 1], [0, 0, -1])  # 180 deg, any perpendicular axis
+    np.testing.assert_allclose(rotate_np(q, np.array([0.0, 0, 1])), [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(quat_from_to([0, 1, 0], [0, 2, 0]), [1, 0, 0, 0])
+
+
+def test_sample_segments_counts_profiles_and_phases():
+    q = np.array([1.0, 0, 0, 0])
+    segs = [Segment(np.array([0.0, 0, 0]), q, 0.1, "approach"),
+            Segment(np.array([1.0, 0, 0]), q, 0.4, "functional", "linear", pen_down=True)]
+    tr = sample_segments([0, 0, 0], q, segs, fps=10.0, kind="test")
+    assert len(tr) == 1 + 1 + 4
+    np.testing.assert_allclose(tr.object_pos[:, 0], [0, 0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(tr.t, np.arange(6) / 10.0)
+    assert tr.phase.tolist() == [0, 0, 3, 3, 3, 3]
+    assert tr.pen_down.tolist() == [False, True, True, True, True, True]  # frame 1 starts the stroke
+    # minimum-jerk profile: halfway in time is halfway in space, starts and ends slowly
+    segs = [Segment(np.array([1.0, 0, 0]), q, 1.0, "pickup")]
+    tr = sample_segments([0, 0, 0], q, segs, fps=10.0, kind="test")
+    assert tr.object_pos[5, 0] == pytest.approx(0.5)
+    assert tr.object_pos[1, 0] == pytest.approx(0.1**3 * (10 - 1.5 + 0.06))
+
+
+def test_pen_tip_is_on_the_table_while_writing_and_lifted_between_strokes():
+    geom = PenGeometry(tip_offset=0.06, radius=0.007)
+    cfg = PenWritingConfig(text="HELLO", origin=(0.3, -0.1), letter_height=0.05, lift_height=0.02)
+    tr = plan_pen_writing(cfg, geom)
+    tip = tip_positions(tr, geom)
+    assert tr.pen_down.any()
+    np.testing.assert_allclose(tip[tr.pen_down, 2], 0.0, atol=1e-9)
+    # every change from pen-down to pen-up rises to the lift height before moving on
+    ups = np.flatnonzero(tr.pen_down[:-1] & ~tr.pen_down[1:])
+    for i in ups[:-1]:
+        nxt = np.flatnonzero(tr.pen_down[i + 1:])[0] + i + 1
+        assert tip[i + 1:nxt, 2].max() == pytest.approx(cfg.lift_height, abs=1e-6)
+    # nowhere below the table; pen lies at rest (radius) at start and end
+    assert tip[:, 2].min() >= -1e-9
+    assert tr.object_pos[0, 2] == pytest.approx(geom.radius) and tr.object_pos[-1, 2] == pytest.approx(geom.radius)
+    np.testing.assert_allclose(tr.object_pos[0], tr.object_pos[-1], atol=1e-9)
+    # continuous: no jump larger than 1 cm between frames at 50 Hz
+    assert np.linalg.norm(np.diff(tr.object_pos, axis=0), axis=1).max() < 0.01
+    assert (np.abs(np.linalg.norm(tr.object_quat, axis=1) - 1) < 1e-9).all()
+    assert tr.phase[0] == ObjectTrajectory.PHASES.index("approach")
+    assert tr.phase[-1] == ObjectTrajectory.PHASES.index("release")
+
+
+def test_pen_text_is_scaled_and_placed_by_arguments():
+    cfg = PenWritingConfig(text="L", origin=(0.2, 0.1), letter_height=0.1, yaw=np.pi / 2)
+    (stroke,) = text_tip_path(cfg)
+    # L = (0,1) -> (0,0) -> (0.5,0); yaw 90 deg maps glyph x to world +y and glyph y to world -x
+    np.testing.assert_allclose(stroke, [[0.1, 0.1, 0], [0.2, 0.1, 0], [0.2, 0.15, 0]], atol=1e-12)
+    geom = PenGeometry()
+    tr = plan_pen_writing(cfg, geom)
+    tip = tip_positions(tr, geom)[tr.pen_down]
+    assert tip[:, 0].min() == pytest.approx(0.1) and tip[:, 1].max() == pytest.approx(0.15)
+
+
+def test_pen_writing_pose_tilts_the_tip_forward():
+    geom = PenGeometry(pen_axis=(0.0, 0.0, 1.0))
+    tr = plan_pen_writing(PenWritingConfig(text="I", tilt_deg=20.0), geom)
+    i = np.flatnonzero(tr.pen_down)[0]
+    axis_world = rotate_np(tr.object_quat[i], np.array([0.0, 0, 1]))
+    # pen axis points down, 20 deg from vertical, tip leaning toward +x (the writing direction)
+    assert np.degrees(np.arccos(-axis_world[2])) == pytest.approx(20.0, abs=1e-6)
+    assert axis_world[0] > 0 and abs(axis_world[1]) < 1e-9
+
+
+def test_bad_pen_config_is_a_one_line_error():
+    with pytest.raises(DextagError, match="letter_height"):
+        PenWritingConfig(letter_height=0)
+
+
+def test_hammer_swings_raise_the_head_about_the_grip():
+    geom = HammerGeometry(handle_axis=(1.0, 0, 0), grip_offset=(0.08, 0, 0), rest_height=0.015)
+    cfg = HammerSwingConfig(n_swings=2, raise_deg=30.0, strike_deg=10.0, lift_height=0.1)
+    tr = plan_hammer_swings(cfg, geom)
+    grip = tr.object_pos + rotate_np(tr.object_quat, np.broadcast_to(np.array(geom.grip_offset), tr.object_pos.shape))
+    func = tr.phase == ObjectTrajectory.PHASES.index("functional")
+    # the grip point stays fixed while swinging
+    np.testing.assert_allclose(grip[func], np.broadcast_to(grip[func][0], grip[func].shape), atol=1e-9)
+    # the head (origin, -x of the grip) rises by 0.08 sin(30 deg) at the top of the swing
+    head_rise = tr.object_pos[func, 2].max() - (cfg.lift_height + geom.rest_height)
+    assert head_rise == pytest.approx(0.08 * np.sin(np.radians(30.0)), abs=1e-6)
+    head_drop = (cfg.lift_height + geom.rest_height) - tr.object_pos[func, 2].min()
+    assert head_drop == pytest.approx(0.08 * np.sin(np.radians(10.0)), abs=1e-6)
+    np.testing.assert_allclose(tr.object_pos[-1], [0.45, 0.0, 0.015], atol=1e-9)
