@@ -1,0 +1,63 @@
+"""Training budget presets: env-step counts, env counts and the wall time they were sized for.
+
+A budget is a number of env steps (transitions, all envs together). `iterations(budget, num_envs,
+steps_per_env)` turns it into PPO iterations for rsl_rl. `--budget <int>` takes a raw env-step count
+with the `cpu` preset's env count.
+
+| preset  | env steps   | envs | steps/env | ≈ iterations | expected wall time |
+|---------|-------------|------|-----------|--------------|--------------------|
+| `smoke` | 2 × 8 × 16  | 16   | 8         | 2            | < 1 min anywhere (checks the wiring, learns nothing) |
+| `cpu`   | 1 228 800   | 128  | 24        | 400          | ≤ 1 h on 2 CPU cores at ≥ 350 env steps/s incl. learner (measured: see BENCHMARKS.md `ppo`) |
+| `gpu`   | 40 960 000  | 4096 | 24        | ~417         | ~1 h on one GPU at ~12k env steps/s (Warp backend) |
+| `paper` | 614 400 000 | 4096 | 24        | 6 250        | paper: 24 h on one L40S (614 M env steps) |
+
+The 1-GPU figures are estimates from the paper's 614 M steps / 24 h; the CPU figure is the budget the
+acceptance run is held to. Short-horizon tasks (`pen-pickup`, …) use the same presets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from dextag.errors import DextagError
+
+
+@dataclass(frozen=True)
+class Budget:
+    name: str
+    env_steps: int
+    num_envs: int
+    steps_per_env: int
+    wall_time: str  # expected, as documented above
+
+    @property
+    def iterations(self) -> int:
+        return iterations(self.env_steps, self.num_envs, self.steps_per_env)
+
+
+BUDGETS: dict[str, Budget] = {
+    "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min"),
+    "cpu": Budget("cpu", 400 * 128 * 24, 128, 24, "<= 1 h on 2 CPU cores"),
+    "gpu": Budget("gpu", 40_960_000, 4096, 24, "~1 h on one GPU"),
+    "paper": Budget("paper", 614_400_000, 4096, 24, "~24 h on one L40S"),
+}
+
+
+def iterations(env_steps: int, num_envs: int, steps_per_env: int) -> int:
+    """PPO iterations that cover at least `env_steps` transitions (>= 1)."""
+    return max(1, math.ceil(env_steps / (num_envs * steps_per_env)))
+
+
+def resolve_budget(spec: str) -> Budget:
+    """`smoke|cpu|gpu|paper` or a positive integer of env steps (with the `cpu` preset's env layout)."""
+    if spec in BUDGETS:
+        return BUDGETS[spec]
+    try:
+        steps = int(spec.replace("_", ""))
+    except ValueError:
+        steps = -1
+    if steps <= 0:
+        raise DextagError(f"--budget: expected one of {', '.join(BUDGETS)} or a positive env-step count, found {spec!r}")
+    cpu = BUDGETS["cpu"]
+    return Budget(str(steps), steps, cpu.num_envs, cpu.steps_per_env, "see the cpu preset's rate")

@@ -1,0 +1,163 @@
+"""Configuration of a teacher training run, and its translation into rsl_rl's nested dict.
+
+`TrainConfig` is what `dextag train` resolves and saves as `RUN/config.json`; `rsl_rl_cfg(cfg)` builds
+rsl_rl's `train_cfg` from it (the only place that knows rsl_rl's dict layout).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dextag.envs.obs import critic_has_t_ref, obs_spec
+from dextag.errors import DextagError
+from dextag.rl.budgets import Budget, resolve_budget
+
+TASK_SUFFIX_PICKUP = "-pickup"
+OBJECT_TASKS = ("pen", "hammer", "cup", "spoon", "stick")
+TASKS = OBJECT_TASKS + tuple(o + TASK_SUFFIX_PICKUP for o in ("pen", "hammer"))
+
+
+@dataclass
+class PPOConfig:
+    """rsl_rl PPO hyper-parameters (the paper gives none; rsl_rl's locomotion defaults, entropy lowered)."""
+
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.002
+    learning_rate: float = 5e-4
+    max_grad_norm: float = 1.0
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+
+
+@dataclass
+class ModelConfig:
+    """Sizes of `rl.models.TactileTCNActor` / `TactileMLPCritic` (defaults: ~1.9 M actor parameters)."""
+
+    actor_hidden: tuple[int, ...] = (1024, 512, 256)
+    critic_hidden: tuple[int, ...] = (512, 512, 256)
+    tactile_hidden: int = 256
+    tactile_latent: int = 64
+    tcn_channels: int = 128
+    tcn_kernel: int = 3
+    tcn_layers: int = 3
+    tcn_latent: int = 128
+    init_std: float = 0.3  # action noise in normalised joint units ([-1, 1] spans the joint range)
+    obs_normalization: bool = True
+
+
+@dataclass
+class TrainConfig:
+    """One PPO teacher run. `task` names the object task (`pen`) or its short-horizon version (`pen-pickup`)."""
+
+    refs: str = ""  # reference HDF5 (retargeted demos: hand_qpos + arm_qpos)
+    task: str = "pen"
+    variant: str = "full"
+    seed: int = 0
+    split: str | None = None  # JSON {"train": [...ids], "eval": [...ids]}; None = every reference trains
+    budget: str = "cpu"
+    num_envs: int | None = None  # None: the budget's
+    steps_per_env: int | None = None  # None: the budget's
+    device: str = "cpu"
+    save_every_s: float = 180.0  # periodic atomic checkpoint interval (wall clock)
+    save_every_it: int | None = None  # additionally every N iterations (tests)
+    env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+
+    @property
+    def object(self) -> str:
+        return self.task.removesuffix(TASK_SUFFIX_PICKUP)
+
+    @property
+    def pickup_only(self) -> bool:
+        return self.task.endswith(TASK_SUFFIX_PICKUP)
+
+    def resolved_budget(self) -> Budget:
+        b = resolve_budget(self.budget)
+        return dataclasses.replace(b, num_envs=self.num_envs or b.num_envs,
+                                   steps_per_env=self.steps_per_env or b.steps_per_env)
+
+    def check(self) -> None:
+        if self.task not in TASKS:
+            raise DextagError(f"--task: expected one of {', '.join(TASKS)}, found {self.task!r}")
+        critic_has_t_ref(self.variant)  # raises with the list of variants
+        self.resolved_budget()
+
+
+def config_to_dict(cfg: TrainConfig) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def config_from_dict(data: dict) -> TrainConfig:
+    data = dict(data)
+    ppo = PPOConfig(**data.pop("ppo", {}))
+    model_d = dict(data.pop("model", {}))
+    for key in ("actor_hidden", "critic_hidden"):
+        if key in model_d:
+            model_d[key] = tuple(model_d[key])
+    return TrainConfig(**data, ppo=ppo, model=ModelConfig(**model_d))
+
+
+def load_config(path: str | Path) -> TrainConfig:
+    path = Path(path)
+    try:
+        return config_from_dict(json.loads(path.read_text())["train"])
+    except (OSError, KeyError, TypeError, json.JSONDecodeError) as err:
+        raise DextagError(f"{path}: expected a run config written by `dextag train`, found {err}") from None
+
+
+def term_slices(spec: dict, group: str, names: tuple[str, ...]) -> list[list[int]]:
+    """Column ranges `[[start, stop], ...]` of the named terms inside a flat obs group."""
+    out, start = [], 0
+    for name, shape in spec[group]:
+        width = 1
+        for s in shape:
+            width *= s
+        if name in names:
+            out.append([start, start + width])
+        start += width
+    return out
+
+
+def rsl_rl_cfg(cfg: TrainConfig, run_name: str = "") -> dict:
+    """rsl_rl's `train_cfg` dict for `OnPolicyRunner` (pass a deep copy: rsl_rl writes into it)."""
+    spec = obs_spec(cfg.variant)
+    m = cfg.model
+    budget = cfg.resolved_budget()
+    critic_tactile = term_slices(spec, "critic", ("t_sim", "t_ref"))
+    return {
+        "num_steps_per_env": budget.steps_per_env,
+        "save_interval": 10**9,  # checkpoints are ours (atomic, time-based): see rl.train
+        "logger": "tensorboard",
+        "run_name": run_name,
+        "obs_groups": {"actor": ["policy", "future"], "critic": ["critic"]},
+        "actor": {
+            "class_name": "dextag.rl.models:TactileTCNActor",
+            "hidden_dims": list(m.actor_hidden),
+            "obs_normalization": m.obs_normalization,
+            "future_group": "future",
+            "tactile_slices": term_slices(spec, "policy", ("t_sim",)),
+            "tactile_hidden": m.tactile_hidden,
+            "tactile_latent": m.tactile_latent,
+            "tcn_channels": m.tcn_channels,
+            "tcn_kernel": m.tcn_kernel,
+            "tcn_layers": m.tcn_layers,
+            "tcn_latent": m.tcn_latent,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": m.init_std},
+        },
+        "critic": {
+            "class_name": "dextag.rl.models:TactileMLPCritic",
+            "hidden_dims": list(m.critic_hidden),
+            "obs_normalization": m.obs_normalization,
+            "tactile_slices": critic_tactile,
+        },
+        "algorithm": {"class_name": "PPO", **dataclasses.asdict(cfg.ppo)},
+    }

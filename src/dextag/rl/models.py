@@ -1,0 +1,226 @@
+"""Teacher networks plugged into rsl-rl-lib 5.5.1 (paper §"Generalizable Retargeter Training").
+
+- `TactileTCNActor`: MLP head over [normalised current observation, t_sim encoding, TCN encoding of the
+  16-frame future reference window]. It subclasses rsl_rl's `MLPModel`, so it keeps the Gaussian
+  distribution, PPO's normaliser updates and the JIT / ONNX export paths of `OnPolicyRunner`.
+- `TactileMLPCritic`: rsl_rl's MLP critic whose tactile slices skip the empirical normaliser.
+
+Tactile maps are forces in N, mostly exactly 0: an empirical normaliser would blow a rare contact on a
+pixel with std ~ 0 up to ~100. They are compressed with `log1p` instead (monotone, 0 -> 0) and left out of
+the running mean/std. Which columns of a flat group are tactile is given as `tactile_slices`
+(`[[start, stop], ...]` into the concatenated flat groups of the model), derived from `envs.obs` in
+`rl.train`.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+import torch.nn as nn
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import EmpiricalNormalization, HiddenState
+from tensordict import TensorDict
+
+
+class TCN(nn.Module):
+    """Temporal convolutional encoder of a reference window.
+
+    Input `(N, K, D)` (K frames of D features, time-ordered), output `(N, latent_dim)`. Dilated 1-D
+    convolutions (dilation 1, 2, 4, ... with 'same' padding) over time, then a linear layer over the
+    flattened `(channels, K)` feature map, so the position of an event in the window is kept.
+    """
+
+    def __init__(self, in_dim: int, frames: int, channels: int = 128, kernel: int = 3, layers: int = 3,
+                 latent_dim: int = 128):
+        super().__init__()
+        if kernel % 2 != 1:
+            raise ValueError(f"TCN kernel must be odd, got {kernel}")
+        convs: list[nn.Module] = []
+        c_in = in_dim
+        for i in range(layers):
+            dilation = 2**i
+            convs += [nn.Conv1d(c_in, channels, kernel, dilation=dilation, padding=dilation * (kernel - 1) // 2),
+                      nn.ELU()]
+            c_in = channels
+        self.convs = nn.Sequential(*convs)
+        self.head = nn.Sequential(nn.Linear(channels * frames, latent_dim), nn.ELU())
+        self.latent_dim = latent_dim
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:
+        features = self.convs(window.transpose(1, 2))  # (N, C, K)
+        return self.head(features.flatten(1))
+
+
+def _split_columns(flat: torch.Tensor, keep: torch.Tensor, tactile: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Split `(N, F)` into (non-tactile columns, log1p of tactile columns); index tensors are long (F_k,), (F_t,)."""
+    return flat.index_select(-1, keep), torch.log1p(flat.index_select(-1, tactile).clamp_min(0.0))
+
+
+def _column_indices(total: int, slices: list[list[int]] | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Long index tensors (non-tactile, tactile) of a flat vector of `total` columns."""
+    mask = torch.zeros(total, dtype=torch.bool)
+    for start, stop in slices or []:
+        if not 0 <= start < stop <= total:
+            raise ValueError(f"tactile slice [{start}, {stop}) outside the flat observation of {total} columns")
+        mask[start:stop] = True
+    return (~mask).nonzero().squeeze(-1), mask.nonzero().squeeze(-1)
+
+
+class ActorEncoder(nn.Module):
+    """Everything of the actor before its MLP head: `(flat (N,F), future (N,K,D)) -> latent (N, L)`.
+
+    Shared verbatim by training, JIT and ONNX export, so the exported policy is the trained one.
+    """
+
+    def __init__(self, flat_dim: int, future_shape: tuple[int, int], tactile_slices: list[list[int]] | None,
+                 tactile_hidden: int, tactile_latent: int, tcn_channels: int, tcn_kernel: int, tcn_layers: int,
+                 tcn_latent: int, normalize: bool):
+        super().__init__()
+        keep, tactile = _column_indices(flat_dim, tactile_slices)
+        self.register_buffer("keep_idx", keep, persistent=False)
+        self.register_buffer("tactile_idx", tactile, persistent=False)
+        frames, feat = future_shape
+        self.future_shape = (int(frames), int(feat))
+        self.obs_normalizer = EmpiricalNormalization(len(keep)) if normalize else nn.Identity()
+        self.future_normalizer = EmpiricalNormalization(feat) if normalize else nn.Identity()
+        self.has_tactile = len(tactile) > 0
+        self.tactile_encoder = (
+            nn.Sequential(nn.Linear(len(tactile), tactile_hidden), nn.ELU(), nn.Linear(tactile_hidden, tactile_latent),
+                          nn.ELU())
+            if self.has_tactile else nn.Identity()
+        )
+        self.tcn = TCN(feat, frames, tcn_channels, tcn_kernel, tcn_layers, tcn_latent)
+        self.latent_dim = len(keep) + (tactile_latent if self.has_tactile else 0) + tcn_latent
+
+    def forward(self, flat: torch.Tensor, future: torch.Tensor) -> torch.Tensor:
+        rest, tactile = _split_columns(flat, self.keep_idx, self.tactile_idx)
+        parts = [self.obs_normalizer(rest)]
+        if self.has_tactile:
+            parts.append(self.tactile_encoder(tactile))
+        parts.append(self.tcn(self.future_normalizer(future)))
+        return torch.cat(parts, dim=-1)
+
+    @torch.jit.unused
+    def update_normalization(self, flat: torch.Tensor, future: torch.Tensor) -> None:
+        if isinstance(self.obs_normalizer, EmpiricalNormalization):
+            self.obs_normalizer.update(flat.index_select(-1, self.keep_idx))
+            self.future_normalizer.update(future.reshape(-1, future.shape[-1]))
+
+
+class TactileTCNActor(MLPModel):
+    """The retargeter actor: MLP over current obs + t_sim encoder + TCN over the future window.
+
+    Obs set: flat `(N, F)` groups (e.g. `policy`, which holds t_sim) and exactly one window group
+    `future_group` of shape `(N, K, D)`. Output: `output_dim` joint-position targets (the PPO actor
+    adds rsl_rl's Gaussian distribution through `distribution_cfg`).
+    """
+
+    def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
+                 hidden_dims: tuple[int, ...] | list[int] = (1024, 512, 256), activation: str = "elu",
+                 obs_normalization: bool = True, distribution_cfg: dict | None = None,
+                 future_group: str = "future", tactile_slices: list[list[int]] | None = None,
+                 tactile_hidden: int = 256, tactile_latent: int = 64, tcn_channels: int = 128, tcn_kernel: int = 3,
+                 tcn_layers: int = 3, tcn_latent: int = 128) -> None:
+        self.future_group = future_group
+        groups = obs_groups[obs_set]
+        if future_group not in groups:
+            raise ValueError(f"actor obs set {obs_set!r} must contain the window group {future_group!r}, got {groups}")
+        future_shape = tuple(obs[future_group].shape[1:])
+        if len(future_shape) != 2:
+            raise ValueError(f"window group {future_group!r} must be (N, K, D), got {tuple(obs[future_group].shape)}")
+        flat_groups = [g for g in groups if g != future_group]
+        flat_dim = sum(obs[g].shape[-1] for g in flat_groups)
+        encoder = ActorEncoder(flat_dim, future_shape, tactile_slices, tactile_hidden, tactile_latent, tcn_channels,
+                               tcn_kernel, tcn_layers, tcn_latent, obs_normalization)
+        self._encoder_latent_dim = encoder.latent_dim
+        super().__init__(obs, {obs_set: flat_groups}, obs_set, output_dim, hidden_dims, activation,
+                         obs_normalization=False, distribution_cfg=distribution_cfg)
+        self.obs_normalization = obs_normalization
+        self.encoder = encoder
+
+    def _get_latent_dim(self) -> int:
+        return self._encoder_latent_dim
+
+    def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None,
+                   hidden_state: HiddenState = None) -> torch.Tensor:
+        flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+        return self.encoder(flat, obs[self.future_group])
+
+    def update_normalization(self, obs: TensorDict) -> None:
+        if self.obs_normalization:
+            flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+            self.encoder.update_normalization(flat, obs[self.future_group])
+
+    def as_jit(self) -> nn.Module:
+        return _ExportActor(self)
+
+    def as_onnx(self, verbose: bool = False) -> nn.Module:
+        return _ExportActor(self)
+
+
+class _ExportActor(nn.Module):
+    """Deterministic copy for TorchScript and ONNX: `forward(obs (N,F) flat groups concatenated, future (N,K,D))`."""
+
+    is_recurrent: bool = False
+
+    def __init__(self, model: TactileTCNActor) -> None:
+        super().__init__()
+        self.encoder = copy.deepcopy(model.encoder)
+        self.mlp = copy.deepcopy(model.mlp)
+        self.deterministic_output = (model.distribution.as_deterministic_output_module()
+                                     if model.distribution is not None else nn.Identity())
+        self.flat_dim = int(model.obs_dim)
+        self.frames, self.future_dim = model.encoder.future_shape
+        self.future_name = model.future_group
+
+    def forward(self, obs: torch.Tensor, future: torch.Tensor) -> torch.Tensor:
+        return self.deterministic_output(self.mlp(self.encoder(obs, future)))
+
+    @torch.jit.export
+    def reset(self) -> None:
+        pass
+
+    def get_dummy_inputs(self) -> tuple[torch.Tensor, torch.Tensor]:
+        return torch.zeros(1, self.flat_dim), torch.zeros(1, self.frames, self.future_dim)
+
+    @property
+    def input_names(self) -> list[str]:
+        return ["obs", self.future_name]
+
+    @property
+    def output_names(self) -> list[str]:
+        return ["actions"]
+
+
+class TactileMLPCritic(MLPModel):
+    """rsl_rl's MLP critic, with `tactile_slices` of its flat input log1p-compressed instead of normalised."""
+
+    def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
+                 hidden_dims: tuple[int, ...] | list[int] = (512, 512, 256), activation: str = "elu",
+                 obs_normalization: bool = True, distribution_cfg: dict | None = None,
+                 tactile_slices: list[list[int]] | None = None) -> None:
+        super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization=False,
+                         distribution_cfg=distribution_cfg)
+        keep, tactile = _column_indices(self.obs_dim, tactile_slices)
+        self.register_buffer("keep_idx", keep, persistent=False)
+        self.register_buffer("tactile_idx", tactile, persistent=False)
+        self.obs_normalization = obs_normalization
+        self.obs_normalizer = EmpiricalNormalization(len(keep)) if obs_normalization else nn.Identity()
+
+    def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None,
+                   hidden_state: HiddenState = None) -> torch.Tensor:
+        flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+        rest, tactile = _split_columns(flat, self.keep_idx, self.tactile_idx)
+        # column order changes (tactile last) but is fixed, which is all the MLP needs
+        return torch.cat([self.obs_normalizer(rest), tactile], dim=-1)
+
+    def update_normalization(self, obs: TensorDict) -> None:
+        if self.obs_normalization:
+            flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+            self.obs_normalizer.update(flat.index_select(-1, self.keep_idx))
+
+
+def parameter_count(module: nn.Module) -> int:
+    """Number of trainable parameters (the distribution's std included)."""
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)
