@@ -1,0 +1,1 @@
+"""The tactile-guided tracking environment: rewards, terminations, augmentation, references, obs groups."""

@@ -1,0 +1,202 @@
+"""Reward terms of the tracking env: pure batched functions returning unweighted `(N,)` values.
+
+Tracking terms are exponential kernels `exp(-scale * error)` (ManipTrans' form, see
+shared/reference/baselines.md; the paper names the terms but not their scales or weights, so the
+defaults below are ours). Tactile terms come from `dextag.tactile` (paper eqs. for r_prox, r_tac).
+Penalties are positive magnitudes with negative weights. The env multiplies by `RewardWeights`,
+sums, skips weight 0, and logs each term unweighted as `reward/<term>`.
+
+Variants (one config field, `variant_weights`): `full` = prox + sim, `prox_only`, `sim_only`,
+`geom_gated` (prox with the gate from reference fingertip-object distance < 20 mm), `no_tactile`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+
+from dextag.constants import GEOM_GATE_DISTANCE, K_PROX, K_TAC
+from dextag.envs.obs import check_variant
+from dextag.geometry import axis_angle_between, quat_angle
+
+Tensor = torch.Tensor
+
+FINGERTIP_SCALES = (100.0, 90.0, 80.0, 60.0, 60.0)  # 1/m, thumb -> little (ManipTrans)
+
+
+def exp_kernel(error: Tensor, scale: float) -> Tensor:
+    """exp(-scale * error); error >= 0 (m or rad). Returns values in (0, 1]."""
+    return torch.exp(-scale * error)
+
+
+def position_error(pos: Tensor, ref: Tensor) -> Tensor:
+    """Euclidean distance (N,) m between (N,3) positions."""
+    return (pos - ref).norm(dim=-1)
+
+
+def wrist_pos(pos: Tensor, ref: Tensor, scale: float = 40.0) -> Tensor:
+    """exp(-scale |p - p_ref|); pos, ref (N,3) m world. Returns (N,)."""
+    return exp_kernel(position_error(pos, ref), scale)
+
+
+def wrist_rot(quat: Tensor, ref: Tensor, scale: float = 1.0) -> Tensor:
+    """exp(-scale * angle(q, q_ref)); quats (N,4) wxyz. Returns (N,)."""
+    return exp_kernel(quat_angle(quat, ref), scale)
+
+
+def fingertip_errors(fp: Tensor, ref: Tensor) -> Tensor:
+    """Per-finger distance (N,5) m between fingertip positions (N,5,3) in the same frame."""
+    return (fp - ref).norm(dim=-1)
+
+
+def fingertip_pos(fp: Tensor, ref: Tensor, scales: tuple[float, ...] = FINGERTIP_SCALES) -> Tensor:
+    """Mean over fingers of exp(-scale_i d_i); fp, ref (N,5,3) m. Returns (N,) in (0, 1]."""
+    k = torch.as_tensor(scales, dtype=fp.dtype, device=fp.device)
+    return torch.exp(-k * fingertip_errors(fp, ref)).mean(dim=-1)
+
+
+def hand_joints(q: Tensor, ref: Tensor, scale: float = 3.0) -> Tensor:
+    """exp(-scale * mean |q - q_ref|); q, ref (N,20) rad. Returns (N,)."""
+    return exp_kernel((q - ref).abs().mean(dim=-1), scale)
+
+
+def object_pos(pos: Tensor, ref: Tensor, scale: float = 80.0) -> Tensor:
+    """exp(-scale |p - p_ref|); (N,3) m. Returns (N,)."""
+    return exp_kernel(position_error(pos, ref), scale)
+
+
+def object_rot_error(quat: Tensor, ref: Tensor, symmetry_axis: Tensor | None = None) -> Tensor:
+    """Rotation error (N,) rad; with a body-frame `symmetry_axis` (3,), rotation about it is ignored."""
+    if symmetry_axis is None:
+        return quat_angle(quat, ref)
+    return axis_angle_between(quat, ref, symmetry_axis)
+
+
+def object_rot(quat: Tensor, ref: Tensor, symmetry_axis: Tensor | None = None, scale: float = 3.0) -> Tensor:
+    """exp(-scale * rotation error), ignoring rotation about a symmetric object's axis. Returns (N,)."""
+    return exp_kernel(object_rot_error(quat, ref, symmetry_axis), scale)
+
+
+def action_rate(action: Tensor, last_action: Tensor) -> Tensor:
+    """Penalty magnitude sum (a_t - a_{t-1})^2 over the 27 normalised actions. Returns (N,) >= 0."""
+    return (action - last_action).square().sum(dim=-1)
+
+
+def joint_vel(qvel: Tensor) -> Tensor:
+    """Penalty magnitude sum qdot^2 (rad/s)^2 over the 27 arm+hand joints. Returns (N,) >= 0."""
+    return qvel.square().sum(dim=-1)
+
+
+def table_contact(table_force: Tensor, scale: float = 100.0) -> Tensor:
+    """Penalty magnitude table_force / scale (N / N); table_force (N,) N. Returns (N,) >= 0."""
+    return table_force / scale
+
+
+def arm_contact(arm_contact_force: Tensor) -> Tensor:
+    """Penalty indicator 1[arm-link contact force > 0]; (N,) N. Returns (N,) in {0, 1}."""
+    return (arm_contact_force > 0).to(arm_contact_force.dtype)
+
+
+def tactile_gates(variant: str, t_ref: Tensor, ref_fingertip_dist: Tensor | None, layout=None) -> Tensor:
+    """Per-finger contact gates (N,5) bool for the proximity reward.
+
+    Measured gates (paper): max over each fingertip's pixels of t_ref (N,24,32) > 0. `geom_gated`:
+    reference fingertip-object distance (N,5) m < GEOM_GATE_DISTANCE (ManipTrans-style label).
+    """
+    from dextag import tactile
+
+    if variant == "geom_gated":
+        if ref_fingertip_dist is None:
+            raise ValueError("geom_gated needs the reference fingertip-object distances")
+        return tactile.geometric_gates(ref_fingertip_dist, threshold=GEOM_GATE_DISTANCE)
+    return tactile.fingertip_gates(t_ref, layout=layout)
+
+
+def tactile_terms(
+    variant: str,
+    fingertip_dist: Tensor,
+    t_sim: Tensor,
+    t_ref: Tensor,
+    ref_fingertip_dist: Tensor | None = None,
+    layout=None,
+) -> dict[str, Tensor]:
+    """The tactile reward terms a variant uses: `tactile_prox` (N,) in [0,5] and/or `tactile_sim` (N,) in (0,1].
+
+    fingertip_dist (N,5) m signed (sim); t_sim, t_ref (N,24,32) N-like maps. Terms a variant does not
+    use are absent (never computed), so `no_tactile` returns {}.
+    """
+    from dextag import tactile
+
+    check_variant(variant)
+    terms: dict[str, Tensor] = {}
+    if variant in ("full", "prox_only", "geom_gated"):
+        gates = tactile_gates(variant, t_ref, ref_fingertip_dist, layout)
+        terms["tactile_prox"] = tactile.proximity_reward(fingertip_dist, gates, k=K_PROX)
+    if variant in ("full", "sim_only"):
+        terms["tactile_sim"] = tactile.similarity_reward(t_sim, t_ref, k=K_TAC)
+    return terms
+
+
+@dataclass
+class RewardWeights:
+    """Weight per term (the env computes `sum_k w_k * term_k`; weight 0 skips a term).
+
+    Kernel scales live in the term functions' defaults. Penalties have negative weights.
+    """
+
+    wrist_pos: float = 0.5
+    wrist_rot: float = 0.5
+    fingertip_pos: float = 1.0
+    hand_joints: float = 0.5
+    object_pos: float = 2.0
+    object_rot: float = 1.0
+    tactile_prox: float = 0.3  # r_prox sums 5 gated fingers: at most 1.5
+    tactile_sim: float = 1.0
+    action_rate: float = -0.01
+    joint_vel: float = -1e-4
+    table_contact: float = -0.1
+    arm_contact: float = -1.0
+
+
+TACTILE_TERMS = ("tactile_prox", "tactile_sim")
+VARIANT_TERMS = {
+    "full": ("tactile_prox", "tactile_sim"),
+    "prox_only": ("tactile_prox",),
+    "sim_only": ("tactile_sim",),
+    "geom_gated": ("tactile_prox",),
+    "no_tactile": (),
+}
+
+
+def variant_weights(weights: RewardWeights, variant: str) -> RewardWeights:
+    """A copy of `weights` with the tactile terms the variant drops set to 0."""
+    check_variant(variant)
+    drop = {name: 0.0 for name in TACTILE_TERMS if name not in VARIANT_TERMS[variant]}
+    return dataclasses.replace(weights, **drop)
+
+
+def weighted_sum(terms: dict[str, Tensor], weights: RewardWeights) -> Tensor:
+    """sum_k w_k term_k over the terms present with nonzero weight. Returns (N,)."""
+    total = None
+    for name, value in terms.items():
+        w = getattr(weights, name)
+        if w == 0.0:
+            continue
+        total = w * value if total is None else total + w * value
+    if total is None:
+        return torch.zeros_like(next(iter(terms.values())))
+    return total
+
+
+OBJ_TERMS = ("object_pos", "object_rot")
+HAND_TERMS = ("wrist_pos", "wrist_rot", "hand_joints")
+
+
+def obj_hand_aggregates(terms: dict[str, Tensor]) -> dict[str, Tensor]:
+    """The paper's `Obj` (object pos + rot) and `Hand` (wrist pos + wrist rot + hand joints): unweighted sums."""
+    return {
+        "Obj": sum(terms[n] for n in OBJ_TERMS),
+        "Hand": sum(terms[n] for n in HAND_TERMS),
+    }
