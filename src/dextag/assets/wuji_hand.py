@@ -1,0 +1,122 @@
+"""The WUJI right hand (20 DoF) built procedurally with `mujoco.MjSpec`.
+
+Kinematics, inertials, joint limits and the sysid actuator gains come from `wuji_constants` (official
+description). Collision uses the capsule/box primitives of robot-facts §1.11 instead of meshes.
+Fingertip sites `right_finger{i}_tip` sit at the URDF tip-link origins (orientation = link4).
+
+Gains: the official kp/kv (kp 0.18-0.69 N m/rad) reach the force range only ~1 rad past contact, so a
+grasp commanded inside the joint range squeezes weakly. `HandConfig.kp_scale` (default 3, kv scaled by
+the same factor so the damping ratio keeps ~0.6-0.7 at ~sqrt(3) x the bandwidth) makes the hand hold the
+0.45 kg hammer in `tests/assets/test_grasp.py`; the force ranges stay the official efforts, so the hand is
+no stronger than the real one, only stiffer. `kp_scale=1` gives the official servo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+
+from dextag.assets import collision
+from dextag.assets import wuji_constants as C
+
+PALM_RGBA = (0.55, 0.7, 0.8, 1.0)
+LINK_RGBA = {1: (0.6, 0.6, 0.6, 1.0), 2: (0.85, 0.75, 0.55, 1.0), 3: (0.55, 0.7, 0.8, 1.0), 4: (0.55, 0.7, 0.8, 1.0)}
+
+
+@dataclass(frozen=True)
+class HandConfig:
+    """Actuator and contact parameters of the simulated hand."""
+
+    kp_scale: float = 3.0  # x official sysid kp (see the module docstring)
+    kv_scale: float = 3.0  # x official sysid kv
+    friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # sliding, torsional, rolling (skin-like pads)
+    condim: int = 4  # torsional friction at the pads keeps a pinched pen from spinning
+
+
+def tip_geom_name(finger: int) -> str:
+    """Name of the distal (link4 + tip) collision capsule of finger 1..5."""
+    return f"right_finger{finger}_tip_geom"
+
+
+def _set_inertial(body, inertial: C.Inertial) -> None:
+    pos, quat, mass, diag = inertial
+    body.explicitinertial = True
+    body.ipos, body.iquat, body.mass, body.inertia = pos, quat, mass, diag
+
+
+def _add_link(parent, finger: int, link: int, cfg: HandConfig):
+    name = f"right_finger{finger}_link{link}"
+    joint = f"right_finger{finger}_joint{link}"
+    pos, quat = C.LINK1_POSE[finger] if link == 1 else C.LINK_POSE[finger][link]
+    body = parent.add_body(name=name, pos=pos, quat=quat)
+    if finger == 1:
+        inertial = C.THUMB_INERTIALS[link]
+    else:
+        inertial = C.FINGER_LINK4_INERTIALS[finger] if link == 4 else C.FINGER_INERTIALS[link]
+    _set_inertial(body, inertial)
+    body.add_joint(
+        name=joint,
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=C.JOINT_AXIS,
+        range=C.JOINT_RANGE[joint],
+        armature=C.JOINT_ARMATURE[joint],
+        actfrcrange=(-C.JOINT_EFFORT[joint], C.JOINT_EFFORT[joint]),
+    )
+    if link == 1:  # no collision in the source; a visual block so the thumb base is drawn
+        if finger == 1:
+            g = body.add_geom(name=f"{name}_visual", type=mujoco.mjtGeom.mjGEOM_BOX,
+                              pos=(-0.0037, -0.00135, 0.0087), size=(0.0091, 0.0086, 0.0125), rgba=LINK_RGBA[1])
+            collision.set_group(g, "visual")
+        return body
+    kind = "thumb" if finger == 1 else "finger"
+    geom_name = tip_geom_name(finger) if link == 4 else f"{name}_collision"
+    g = body.add_geom(
+        name=geom_name,
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=C.CAPSULE_FROMTO[(kind, link)],
+        size=(C.PHALANX_RADIUS, 0, 0),
+        rgba=LINK_RGBA[link],
+        friction=cfg.friction,
+        condim=cfg.condim,
+    )
+    collision.set_group(g, "hand_link2" if link == 2 else "hand")
+    if link == 4:
+        body.add_site(name=C.FINGERTIP_SITES[finger - 1], pos=C.TIP_OFFSET[finger], size=(0.002, 0, 0),
+                      rgba=(1, 0.2, 0.2, 1), group=4)
+    return body
+
+
+def add_hand(spec: mujoco.MjSpec, parent, cfg: HandConfig = HandConfig(), pos=(0, 0, 0), quat=(1, 0, 0, 0)):
+    """Add the hand under `parent` (an `mjsBody`) with its 20 position actuators; returns the palm body.
+
+    The actuators are appended to `spec` in `HAND_JOINTS` order, after any already present.
+    """
+    palm = parent.add_body(name=C.PALM_BODY, pos=pos, quat=quat)
+    _set_inertial(palm, C.PALM_INERTIAL)
+    for name, (centre, half) in C.PALM_BOXES.items():
+        g = palm.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=centre, size=half, rgba=PALM_RGBA,
+                          friction=cfg.friction, condim=cfg.condim)
+        collision.set_group(g, "hand")
+    for finger in range(1, 6):
+        body = palm
+        for link in range(1, 5):
+            body = _add_link(body, finger, link, cfg)
+    for joint, actuator in zip(C.HAND_JOINTS, C.HAND_ACTUATORS):
+        act = spec.add_actuator(name=actuator, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=C.ACTUATOR_KP[joint] * cfg.kp_scale, kv=C.ACTUATOR_KV[joint] * cfg.kv_scale)
+        act.ctrlrange = C.JOINT_RANGE[joint]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = (-C.JOINT_EFFORT[joint], C.JOINT_EFFORT[joint])
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    return palm
+
+
+def build_hand(cfg: HandConfig = HandConfig()) -> mujoco.MjSpec:
+    """The hand alone, palm `right_palm_link` fixed at the world origin (the description's base frame)."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "wuji_hand_right"
+    spec.compiler.autolimits = True
+    spec.compiler.degree = False  # every angle here is in radians
+    add_hand(spec, spec.worldbody, cfg)
+    return spec

@@ -1,0 +1,47 @@
+"""Scene layout contract (docs/architecture.md, dextag.assets) and resting physics."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from dextag.assets import sensors
+from dextag.assets import wuji_constants as W
+from dextag.assets import xarm7_constants as X
+from dextag.assets.objects import OBJECTS, get_object
+from dextag.assets.scene import build_scene
+
+
+@pytest.mark.parametrize("name", OBJECTS)
+def test_scene_layout(name):
+    m = build_scene(name).compile()
+    assert (m.nq, m.nv, m.nu) == (34, 33, 27)
+    assert m.opt.timestep == 0.005 and m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert [m.actuator(i).name for i in range(7)] == list(X.ARM_ACTUATORS)
+    assert [m.actuator(i).name for i in range(7, 27)] == list(W.HAND_ACTUATORS)
+    assert [m.joint(i).name for i in range(28)] == list(X.ARM_JOINTS) + list(W.HAND_JOINTS) + ["object_free"]
+    assert m.jnt_qposadr[m.joint("object_free").id] == 27
+    table = m.geom("table")
+    assert abs(table.pos[2] + table.size[2]) < 1e-12  # top face at z = 0
+    spec = get_object(name)
+    assert abs(m.body_subtreemass[m.body("object").id] - spec.mass) < 1e-9
+    for s in W.FINGERTIP_SITES:
+        m.site(s)
+
+
+@pytest.mark.parametrize("name", ["pen", "hammer", "cup"])
+def test_home_rests(name):
+    """From `home` the object stays put, the table carries its weight and nothing touches the arm."""
+    m = build_scene(name).compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    start = d.qpos[27:30].copy()
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    assert np.abs(d.qpos[27:30] - start).max() < 1e-3
+    out = sensors.read_contacts(m, d.sensordata)
+    weight = get_object(name).mass * 9.81
+    assert abs(out["table_force"][0] - weight) < 0.02 * weight
+    assert out["arm_contact_force"][0] == 0
+    assert not out["object_contact"].any()
+    palm = d.body(W.PALM_BODY).xpos
+    assert palm[2] > 0.25 and abs(palm[0]) < 0.1  # hand above the table in front of the robot
