@@ -1,0 +1,277 @@
+"""HDF5 store of many demos plus the background map and the object catalogue (`docs/data-format.md`).
+
+Writes are atomic (temp file + rename) and validated first: a bad demo raises `ValidationError` and
+nothing is written. Reads are lazy: `open_dataset` reads the index; `Dataset.load(id)` reads one demo.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from dextag.data.catalogue import check_catalogue, default_catalogue
+from dextag.data.demo import FIELDS, SCHEMA_VERSION, UNITS, Demo
+from dextag.data.layout import GloveLayout, load_layout
+from dextag.data.validate import FORMAT, check_background, check_demo
+from dextag.errors import DextagError, ValidationError
+from dextag.utils.atomic import atomic_path
+
+DEMO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+H5_ERRORS = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, AttributeError)
+
+
+# ----------------------------------------------------------------------------------------------- write
+def _canonical(demo: Demo) -> dict[str, np.ndarray]:
+    """The demo's arrays in the schema dtypes (lossless for float32 -> float64; ints -> int8 phase)."""
+    out = {}
+    for name, arr in demo.arrays().items():
+        arr = np.asarray(arr)
+        dtype = np.dtype(FIELDS[name][1])
+        if arr.dtype.kind in "biuf" and (dtype.kind == "f" or np.array_equal(arr, arr.astype(dtype))):
+            arr = arr.astype(dtype, copy=False)
+        out[name] = arr
+    return out
+
+
+def _demo_attrs(demo: Demo) -> dict:
+    return {"object": demo.object, "source": demo.source, "fps": float(demo.fps), "schema_version": SCHEMA_VERSION,
+            "units": json.dumps(UNITS)}
+
+
+def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where: str, taken=()) -> list[str]:
+    problems, seen = [], set(taken)
+    for demo in demos:
+        if not isinstance(demo.demo_id, str) or not DEMO_ID.match(demo.demo_id):
+            problems.append(f"{where}:{demo.demo_id}: expected a demo id of letters, digits, '_.-', found {demo.demo_id!r}")
+            continue
+        if demo.demo_id in seen:
+            problems.append(f"{where}:{demo.demo_id}: expected unique demo ids, found a duplicate")
+        seen.add(demo.demo_id)
+        problems += check_demo(_canonical(demo), _demo_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
+        for key, value in demo.extras.items():
+            if not DEMO_ID.match(key) or not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
+                problems.append(f"{where}:{demo.demo_id}/extras/{key}: expected a numeric array under a plain name, "
+                                f"found {type(value).__name__}")
+    return problems
+
+
+def _write_demo(demos_group: h5py.Group, demo: Demo) -> None:
+    g = demos_group.create_group(demo.demo_id)
+    for name, arr in _canonical(demo).items():
+        lzf = "lzf" if name.startswith("tactile") else None
+        g.create_dataset(name, data=arr, compression=lzf)
+    g.attrs.update(_demo_attrs(demo))
+    if demo.extras:
+        ex = g.create_group("extras")
+        for key, value in demo.extras.items():
+            ex.create_dataset(key, data=value)
+
+
+def _write_calibration(f: h5py.File, background, calibration: dict | None) -> None:
+    if background is None and not calibration:
+        return
+    cal = f.require_group("calibration")
+    if background is not None:
+        if "background" in cal:
+            del cal["background"]
+        cal.create_dataset("background", data=np.asarray(background, np.float32))
+    for key, value in (calibration or {}).items():
+        if isinstance(value, np.ndarray):
+            if key in cal:
+                del cal[key]
+            cal.create_dataset(key, data=value)
+        else:
+            cal.attrs[key] = value
+
+
+def write_dataset(path: str | Path, demos: Iterable[Demo], background: np.ndarray | None = None,
+                  catalogue: dict | None = None, calibration: dict | None = None,
+                  layout: GloveLayout | None = None) -> Path:
+    """Write a new dataset file atomically. `catalogue` None = builtin entries for the demos' objects.
+
+    `background` (24,32) float32; `calibration` extra items (arrays -> datasets, scalars -> attributes).
+    Raises `ValidationError` (every problem) before anything is written.
+    """
+    path, demos, layout = Path(path), list(demos), layout or load_layout()
+    catalogue = default_catalogue(d.object for d in demos) if catalogue is None else dict(catalogue)
+    problems = check_catalogue(catalogue, f"{path}:/catalogue")
+    problems += _check_demos(demos, catalogue, layout, str(path))
+    if background is not None:
+        problems += check_background(np.asarray(background), f"{path}:/calibration/background", layout)
+    if problems:
+        raise ValidationError(problems)
+    with atomic_path(path, suffix=".h5") as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update({"format": FORMAT, "schema_version": SCHEMA_VERSION, "catalogue": json.dumps(catalogue)})
+            group = f.create_group("demos")
+            for demo in demos:
+                _write_demo(group, demo)
+            _write_calibration(f, background, calibration)
+    return path
+
+
+def append_demos(path: str | Path, demos: Iterable[Demo], catalogue: dict | None = None,
+                 background: np.ndarray | None = None, calibration: dict | None = None) -> Path:
+    """Add demos (and catalogue entries / a new background) to an existing dataset, atomically."""
+    path, demos, layout = Path(path), list(demos), load_layout()
+    ds = open_dataset(path)
+    merged = dict(ds.catalogue)
+    merged.update(catalogue or {o: s for o, s in default_catalogue(
+        d.object for d in demos if d.object not in ds.catalogue).items()})
+    problems = check_catalogue(merged, f"{path}:/catalogue")
+    problems += _check_demos(demos, merged, layout, str(path), taken=ds.demo_ids)
+    if background is not None:
+        problems += check_background(np.asarray(background), f"{path}:/calibration/background", layout)
+    if problems:
+        raise ValidationError(problems)
+    with atomic_path(path, suffix=".h5") as tmp:
+        shutil.copyfile(path, tmp)
+        with h5py.File(tmp, "r+") as f:
+            f.attrs["catalogue"] = json.dumps(merged)
+            for demo in demos:
+                _write_demo(f["demos"], demo)
+            _write_calibration(f, background, calibration)
+    return path
+
+
+# ------------------------------------------------------------------------------------------------ read
+@dataclass
+class RawFile:
+    """A dataset file read without trusting it (for validation): arrays and attrs per demo."""
+
+    catalogue: dict | None
+    background: np.ndarray | None
+    demos: dict[str, tuple[dict[str, np.ndarray], dict]] = field(default_factory=dict)
+
+
+def _attrs(obj) -> dict:
+    out = {}
+    for key in obj.attrs:
+        value = obj.attrs[key]
+        out[key] = value.decode() if isinstance(value, bytes) else value
+    return out
+
+
+def _open(path: str | Path) -> h5py.File:
+    path = Path(path)
+    if not path.is_file():
+        raise DextagError(f"{path}: expected an HDF5 dataset file, found {'a directory' if path.exists() else 'no such file'}")
+    try:
+        if not h5py.is_hdf5(path):
+            raise DextagError(f"{path}: expected an HDF5 dataset file, found another file type")
+        return h5py.File(path, "r")
+    except H5_ERRORS as err:
+        detail = (str(err).splitlines() or [type(err).__name__])[0].replace("Unable to synchronously open file", "")
+        raise DextagError(f"{path}: expected a readable HDF5 file, found a damaged or truncated one "
+                          f"[{detail.strip(' ()')[:60]}]") from None
+
+
+def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
+    """Read everything, appending one line per unreadable part to `problems`. None if not a dataset at all."""
+    try:
+        f = _open(path)
+    except DextagError as err:
+        problems.append(str(err))
+        return None
+    raw = RawFile(catalogue=None, background=None)
+    with f:
+        try:
+            root = _attrs(f)
+            if root.get("format") != FORMAT:
+                problems.append(f"{path}:/@format: expected {FORMAT!r}, found {root.get('format')!r}")
+            if root.get("schema_version") != SCHEMA_VERSION:
+                problems.append(f"{path}:/@schema_version: expected {SCHEMA_VERSION}, found {root.get('schema_version')!r}")
+            try:
+                raw.catalogue = json.loads(root.get("catalogue", "null"))
+            except (TypeError, json.JSONDecodeError):
+                raw.catalogue = None
+            cat_problems = check_catalogue(raw.catalogue, f"{path}:/catalogue")
+            if cat_problems:
+                problems += cat_problems
+                raw.catalogue = None
+            if "calibration" in f and "background" in f["calibration"]:
+                raw.background = np.asarray(f["calibration/background"][()])
+            if "demos" not in f or not isinstance(f["demos"], h5py.Group):
+                problems.append(f"{path}:/demos: expected a group of demos, found none")
+                return raw
+            names = list(f["demos"].keys())
+        except H5_ERRORS as err:
+            problems.append(f"{path}:/: expected a readable dataset, found a damaged file ({type(err).__name__})")
+            return raw
+        for demo_id in names:
+            try:
+                g = f["demos"][demo_id]
+                arrays = {k: np.asarray(g[k][()]) for k in g.keys() if isinstance(g[k], h5py.Dataset)}
+                raw.demos[demo_id] = (arrays, _attrs(g))
+            except H5_ERRORS as err:
+                problems.append(f"{path}:{demo_id}: expected a readable demo group, found damaged data ({type(err).__name__})")
+    return raw
+
+
+class Dataset:
+    """A dataset file opened lazily: the index at open, one demo per `load`. Iterating yields Demos."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        with _open(self.path) as f:
+            try:
+                root = _attrs(f)
+                if root.get("format") != FORMAT or root.get("schema_version") != SCHEMA_VERSION:
+                    raise DextagError(f"{self.path}:/: expected a {FORMAT} file of schema_version {SCHEMA_VERSION}, "
+                                      f"found format={root.get('format')!r} schema_version={root.get('schema_version')!r}")
+                self.catalogue: dict = json.loads(root.get("catalogue", "{}"))
+                self.demo_ids: list[str] = list(f["demos"].keys()) if "demos" in f else []
+                self._info = {i: {**_attrs(f["demos"][i]), "num_frames": int(f["demos"][i]["t"].shape[0])}
+                              for i in self.demo_ids}
+                cal = f.get("calibration")
+                self.background: np.ndarray | None = np.asarray(cal["background"][()]) if cal is not None and "background" in cal else None
+                self.calibration: dict = _attrs(cal) if cal is not None else {}
+            except H5_ERRORS + (json.JSONDecodeError,) as err:
+                raise DextagError(f"{self.path}: expected a readable dataset, found damaged data ({type(err).__name__}); "
+                                  f"run `dextag data validate {self.path}`") from None
+
+    def __len__(self) -> int:
+        return len(self.demo_ids)
+
+    def __iter__(self) -> Iterator[Demo]:
+        return (self.load(i) for i in self.demo_ids)
+
+    def __contains__(self, demo_id: str) -> bool:
+        return demo_id in self._info
+
+    def info(self, demo_id: str) -> dict:
+        """Attributes and `num_frames` of one demo without reading its arrays."""
+        self._require(demo_id)
+        return dict(self._info[demo_id])
+
+    def _require(self, demo_id: str) -> None:
+        if demo_id not in self._info:
+            shown = ", ".join(self.demo_ids[:8]) + (", …" if len(self.demo_ids) > 8 else "")
+            raise DextagError(f"{self.path}:{demo_id}: expected a demo id of this file ({shown}), found none")
+
+    def load(self, demo_id: str) -> Demo:
+        """Read one demo (all arrays into memory)."""
+        self._require(demo_id)
+        with _open(self.path) as f:
+            try:
+                g = f["demos"][demo_id]
+                arrays = {name: (g[name][()] if name in g else None) for name in FIELDS}
+                extras = {k: g["extras"][k][()] for k in g["extras"]} if "extras" in g else {}
+                attrs = _attrs(g)
+                return Demo(demo_id=demo_id, object=str(attrs["object"]), fps=float(attrs["fps"]),
+                            source=str(attrs.get("source", "unknown")), extras=extras, **arrays)
+            except H5_ERRORS as err:
+                raise DextagError(f"{self.path}:{demo_id}: expected a readable demo, found damaged data "
+                                  f"({type(err).__name__}); run `dextag data validate {self.path}`") from None
+
+
+def open_dataset(path: str | Path) -> Dataset:
+    """Open a dataset file lazily; raises `DextagError` for a file that is not a dextag dataset."""
+    return Dataset(path)

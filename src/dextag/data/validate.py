@@ -1,0 +1,146 @@
+"""Schema rules of a demo dataset. Every failure is one line `FILE:demo/field: expected …, found …`.
+
+`check_demo` works on plain arrays (a `Demo` before writing, or a group read from a file), so the writer
+and `dextag data validate` apply the same rules; `validate_file` lists every problem of a file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from dextag.data.demo import ATTRS, FIELDS, PHASES, QUAT_FIELDS, SCHEMA_VERSION
+from dextag.data.layout import GloveLayout, load_layout
+
+QUAT_NORM_TOL = 1e-3  # | |q| - 1 | allowed
+FPS_REL_TOL = 1e-3  # |dt - 1/fps| <= FPS_REL_TOL / fps
+FORMAT = "dextag-demos"
+
+
+def _shape_str(shape) -> str:
+    return "(" + ",".join(str(s) for s in shape) + ")"
+
+
+def _check_attrs(attrs: Mapping, where: str, catalogue: Mapping | None) -> list[str]:
+    problems = []
+    for key in ATTRS:
+        if key not in attrs:
+            problems.append(f"{where}/@{key}: expected an attribute, found none")
+    obj, fps = attrs.get("object"), attrs.get("fps")
+    if "object" in attrs and not isinstance(obj, str):
+        problems.append(f"{where}/@object: expected a string, found {type(obj).__name__}")
+    elif isinstance(obj, str) and catalogue is not None and obj not in catalogue:
+        problems.append(f"{where}/@object: expected an object of the catalogue ({', '.join(sorted(catalogue)) or 'empty'}), found {obj!r}")
+    if "fps" in attrs and not (isinstance(fps, (int, float, np.number)) and np.isfinite(fps) and fps > 0):
+        problems.append(f"{where}/@fps: expected a positive number, found {fps!r}")
+    if "schema_version" in attrs and attrs["schema_version"] != SCHEMA_VERSION:
+        problems.append(f"{where}/@schema_version: expected {SCHEMA_VERSION}, found {attrs['schema_version']!r}")
+    return problems
+
+
+def check_demo(arrays: Mapping[str, np.ndarray], attrs: Mapping, where: str,
+               layout: GloveLayout | None = None, catalogue: Mapping | None = None) -> list[str]:
+    """All rule violations of one demo. `where` = "FILE:demo_id"; `catalogue` None skips the object rule."""
+    layout = layout or load_layout()
+    problems = _check_attrs(attrs, where, catalogue)
+    t = arrays.get("t")
+    T = t.shape[0] if isinstance(t, np.ndarray) and t.ndim == 1 else None
+    if T is not None and T < 2:
+        problems.append(f"{where}/t: expected at least 2 frames, found {T}")
+    good: dict[str, np.ndarray] = {}
+    for name, (shape, dtype, required) in FIELDS.items():
+        arr = arrays.get(name)
+        if arr is None:
+            if required:
+                problems.append(f"{where}/{name}: expected a dataset {_shape_str(shape)} {dtype}, found none")
+            continue
+        want = tuple(T if s == "T" else s for s in shape)
+        if not isinstance(arr, np.ndarray) or arr.shape != want or T is None:
+            found = _shape_str(arr.shape) if isinstance(arr, np.ndarray) else type(arr).__name__
+            problems.append(f"{where}/{name}: expected shape {_shape_str(shape).replace('T', str(T))}, found {found}")
+            continue
+        if arr.dtype != np.dtype(dtype):
+            problems.append(f"{where}/{name}: expected dtype {dtype}, found {arr.dtype}")
+            continue
+        good[name] = arr
+    for name, arr in good.items():
+        if name in ("phase",):
+            continue
+        finite = np.isfinite(arr)
+        if name == "tactile_raw":  # masked (NaN) cells are allowed only where the layout has no cell
+            bad = ~finite & layout.valid
+            if bad.any():
+                k, r, c = np.argwhere(bad)[0]
+                problems.append(f"{where}/{name}: expected finite values at existing cells, found {int(bad.sum())} "
+                                f"non-finite (first: frame {k}, cell ({r},{c}))")
+        elif not finite.all():
+            first = np.argwhere(~finite)[0]
+            problems.append(f"{where}/{name}: expected finite values, found {int((~finite).sum())} non-finite "
+                            f"(first at {tuple(int(i) for i in first)})")
+            continue
+        if name in QUAT_FIELDS:
+            err = np.abs(np.linalg.norm(arr, axis=-1) - 1.0)
+            if np.nanmax(err) > QUAT_NORM_TOL:
+                problems.append(f"{where}/{name}: expected unit quaternions (| |q|-1 | <= {QUAT_NORM_TOL}), "
+                                f"found | |q|-1 | up to {np.nanmax(err):.3g}")
+        if name in ("tactile_raw", "tactile"):
+            lo, hi = layout.value_range
+            vals = arr[finite]
+            if vals.size and (vals.min() < lo or vals.max() > hi):
+                problems.append(f"{where}/{name}: expected values in the sensor range [{lo:g}, {hi:g}] {layout.units}, "
+                                f"found [{vals.min():.4g}, {vals.max():.4g}]")
+        if name == "tactile" and np.any(arr[:, ~layout.valid] != 0):
+            problems.append(f"{where}/{name}: expected 0 at cells the layout marks as missing, found nonzero values")
+    if "t" in good and np.isfinite(good["t"]).all() and T and T >= 2:
+        dt = np.diff(good["t"])
+        if not (dt > 0).all():
+            k = int(np.argmax(dt <= 0))
+            problems.append(f"{where}/t: expected strictly increasing time, found t[{k + 1}]={good['t'][k + 1]:.6g} "
+                            f"after t[{k}]={good['t'][k]:.6g}")
+        else:
+            fps = attrs.get("fps")
+            if isinstance(fps, (int, float, np.number)) and fps > 0:
+                dev = np.abs(dt - 1.0 / fps).max()
+                if dev > FPS_REL_TOL / fps:
+                    problems.append(f"{where}/t: expected steps of 1/fps = {1.0 / fps:.6g} s, found steps "
+                                    f"{dt.min():.6g}..{dt.max():.6g} s")
+    if "phase" in good:
+        ph = good["phase"]
+        if ph.size and (ph.min() < 0 or ph.max() >= len(PHASES)):
+            problems.append(f"{where}/phase: expected labels in 0..{len(PHASES) - 1} ({', '.join(PHASES)}), "
+                            f"found {int(ph.min())}..{int(ph.max())}")
+    fp = good.get("fingertip_pos")
+    if fp is not None and np.isfinite(fp).all():
+        lateral = fp[:, 1:, 1].mean(axis=0)  # mean +y (thumb side) of index, middle, ring, little
+        if not (np.diff(lateral) < 0).all():
+            problems.append(f"{where}/fingertip_pos: expected fingertips thumb -> little (index..little at decreasing "
+                            f"wrist-frame y), found mean y {np.round(lateral, 4).tolist()}")
+    return problems
+
+
+def check_background(bg: object, where: str, layout: GloveLayout | None = None) -> list[str]:
+    layout = layout or load_layout()
+    if not isinstance(bg, np.ndarray) or bg.shape != layout.valid.shape or bg.dtype != np.float32:
+        found = f"{_shape_str(bg.shape)} {bg.dtype}" if isinstance(bg, np.ndarray) else type(bg).__name__
+        return [f"{where}: expected a (24,32) float32 map, found {found}"]
+    lo, hi = layout.value_range
+    if not np.isfinite(bg).all() or bg.min() < lo or bg.max() > hi:
+        return [f"{where}: expected finite values in [{lo:g}, {hi:g}], found range [{np.nanmin(bg):.4g}, {np.nanmax(bg):.4g}]"]
+    return []
+
+
+def validate_file(path: str, layout: GloveLayout | None = None) -> list[str]:
+    """Every problem of an HDF5 dataset file; [] when it is valid. Never raises for bad content."""
+    from dextag.data.store import read_raw  # lazy: store imports this module
+
+    layout = layout or load_layout()
+    problems: list[str] = []
+    raw = read_raw(path, problems)
+    if raw is None:
+        return problems
+    if raw.background is not None:
+        problems += check_background(raw.background, f"{path}:/calibration/background", layout)
+    for demo_id, (arrays, attrs) in raw.demos.items():
+        problems += check_demo(arrays, attrs, f"{path}:{demo_id}", layout, raw.catalogue)
+    return problems
