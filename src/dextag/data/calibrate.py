@@ -1,0 +1,31 @@
+"""Tactile background calibration (paper §Tactile background calibration).
+
+From no-object calibration maps (the demonstrator holds representative poses, e.g. a half-closed fist):
+background = pixelwise max over all maps, cells the layout marks as missing ignored (-> 0);
+corrected frame = max(raw - background, 0), 0 at missing cells.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def background(maps: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Pixelwise max of `maps` (K,24,32) over K, NaN/masked ignored; missing cells (`valid` False) -> 0.
+
+    Returns (24,32) float32 in the maps' units. A cell with no finite reading in any map -> 0.
+    """
+    maps = np.asarray(maps, dtype=np.float32)
+    if maps.ndim != 3 or maps.shape[1:] != valid.shape or maps.shape[0] == 0:
+        raise ValueError(f"expected calibration maps (K>=1,{valid.shape[0]},{valid.shape[1]}), found {maps.shape}")
+    finite = np.where(np.isfinite(maps), maps, -np.inf).max(axis=0)
+    return np.where(valid & np.isfinite(finite), finite, 0.0).astype(np.float32)
+
+
+def correct(raw: np.ndarray, bg: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """max(raw - bg, 0) for maps (...,24,32); NaN (masked) -> 0, and cells outside `valid` -> 0. float32."""
+    out = np.maximum(np.asarray(raw, np.float32) - np.asarray(bg, np.float32), 0.0)
+    out = np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
+    if valid is not None:
+        out = np.where(valid, out, 0.0)
+    return out.astype(np.float32)
