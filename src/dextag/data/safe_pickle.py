@@ -11,9 +11,10 @@ code runs:
   `torch._utils._rebuild_tensor_v2(torch.storage._load_from_bytes(b), …)`, and torch's own
   `_load_from_bytes` calls `torch.load(..., weights_only=False)`, which would run arbitrary code
   again. We therefore never hand out those torch functions: the two names are mapped to *our*
-  replacements, which load the storage with `torch.load(..., weights_only=True)` (torch's own
-  restricted unpickler) and return the tensor as a **numpy array**. So everything this module returns
-  is numpy arrays and builtins, whatever the file used.
+  replacements, which parse the storage bytes themselves (torch's legacy storage layout; the inner
+  pickles may only name `torch.<Type>Storage`) and return the tensor as a **numpy array**, without
+  importing torch. (torch's own `weights_only=True` loader would also be safe, but costs ~1 ms per
+  tensor: ~45 s per real sequence.) So everything this module returns is numpy arrays and builtins.
 
 Every other global is refused with a one-line `DextagError` naming the file and the global.
 """
@@ -23,7 +24,7 @@ from __future__ import annotations
 import io
 import os
 import pickle
-import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -32,28 +33,82 @@ import numpy as np
 from dextag.errors import DextagError
 
 
-def _storage_from_bytes(data: bytes):
-    """Stand-in for `torch.storage._load_from_bytes`: the same bytes, read by torch's safe loader."""
-    import torch
+# torch's legacy storage format (what `torch.storage._load_from_bytes` reads): five pickles (magic number,
+# protocol version, sys info, the storage as a persistent id, the storage keys), then per key an int64
+# element count and the raw little-endian data.
+_TORCH_MAGIC = 0x1950A86A20F9469CFC6C
+_STORAGE_DTYPES = {
+    "DoubleStorage": np.float64, "FloatStorage": np.float32, "HalfStorage": np.float16, "LongStorage": np.int64,
+    "IntStorage": np.int32, "ShortStorage": np.int16, "CharStorage": np.int8, "ByteStorage": np.uint8,
+    "BoolStorage": np.bool_, "BFloat16Storage": "bfloat16",
+}
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # TypedStorage deprecation: we only read it
-        return torch.load(io.BytesIO(data), weights_only=True)
+
+@dataclass
+class _Storage:
+    """A tensor storage read without torch: a flat numpy array."""
+
+    data: np.ndarray
+
+
+class _StorageUnpickler(pickle.Unpickler):
+    """Reads the inner pickles of a serialized storage: only `torch.<Type>Storage` names, as dtype tags."""
+
+    def find_class(self, module: str, name: str):
+        if module == "torch" and name in _STORAGE_DTYPES:
+            return ("dtype", name)
+        raise RefusedGlobal(f"{module}.{name}")
+
+    def persistent_load(self, pid):
+        if (isinstance(pid, tuple) and len(pid) in (5, 6) and pid[0] == "storage" and isinstance(pid[1], tuple)
+                and (len(pid) == 5 or pid[5] is None)):
+            return ("storage", pid[1][1], str(pid[2]), int(pid[4]))
+        raise pickle.UnpicklingError(f"unsupported storage id {str(pid):.60}")
+
+
+def _storage_from_bytes(data: bytes) -> _Storage:
+    """Stand-in for `torch.storage._load_from_bytes` (which would call torch.load(weights_only=False)):
+    parse the legacy storage format ourselves; no torch, no code from the file."""
+    f = io.BytesIO(data)
+    unpickler = _StorageUnpickler(f)
+    if unpickler.load() != _TORCH_MAGIC:
+        raise pickle.UnpicklingError("tensor storage: bad magic number")
+    unpickler.load()  # protocol version
+    sys_info = unpickler.load()
+    if isinstance(sys_info, dict) and sys_info.get("little_endian") is False:
+        raise pickle.UnpicklingError("tensor storage: big-endian data")
+    ref = unpickler.load()
+    keys = unpickler.load()
+    if not (isinstance(ref, tuple) and ref[0] == "storage" and keys == [ref[2]]):
+        raise pickle.UnpicklingError("tensor storage: expected exactly one storage")
+    numel = int(np.frombuffer(f.read(8), "<i8")[0])
+    if numel != ref[3] or numel < 0:
+        raise pickle.UnpicklingError("tensor storage: size mismatch")
+    kind = _STORAGE_DTYPES[ref[1]]
+    if kind == "bfloat16":  # numpy has no bfloat16: widen to float32 exactly
+        raw = np.frombuffer(f.read(2 * numel), "<u2")
+        return _Storage((raw.astype(np.uint32) << 16).view(np.float32))
+    dtype = np.dtype(kind).newbyteorder("<")
+    buf = f.read(dtype.itemsize * numel)
+    if len(buf) != dtype.itemsize * numel:
+        raise pickle.UnpicklingError("tensor storage: truncated data")
+    return _Storage(np.frombuffer(buf, dtype).astype(dtype.newbyteorder("=")))
 
 
 def _tensor_as_numpy(storage, storage_offset, size, stride, requires_grad=False, backward_hooks=None, *rest):
-    """Stand-in for `torch._utils._rebuild_tensor_v2`: rebuild the view, return it as a numpy array."""
-    import torch
-
+    """Stand-in for `torch._utils._rebuild_tensor_v2`: the strided view of the storage, as a numpy array."""
+    if not isinstance(storage, _Storage):
+        raise pickle.UnpicklingError(f"tensor storage of type {type(storage).__name__}")
     if backward_hooks:
         raise pickle.UnpicklingError("tensor with backward hooks")
-    if not isinstance(storage, torch.TypedStorage):
-        raise pickle.UnpicklingError(f"tensor storage of type {type(storage).__name__}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        tensor = torch.empty((0,), dtype=storage.dtype)
-        tensor.set_(storage._untyped_storage, storage_offset, tuple(size), tuple(stride))
-    return tensor.detach().clone().numpy()
+    size, stride, offset = tuple(int(s) for s in size), tuple(int(s) for s in stride), int(storage_offset)
+    data = storage.data
+    if size and min(size) > 0:
+        last = offset + sum((n - 1) * st for n, st in zip(size, stride))
+        if offset < 0 or min(stride) < 0 or last >= len(data):
+            raise pickle.UnpicklingError("tensor view outside its storage")
+    flat = data[offset:]
+    return np.lib.stride_tricks.as_strided(flat, size, [st * data.itemsize for st in stride]).copy()
 
 
 def _numpy_globals() -> dict[tuple[str, str], Callable[..., Any]]:
