@@ -1,0 +1,96 @@
+"""TrackingEnv on the real pen scene (CPU backend): obs groups, VecEnv contract, time-outs, completion."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from dextag.envs.obs import VARIANTS, group_shape, obs_spec
+
+
+def reference_action(env):
+    """The absolute-mode action that commands the (unaugmented) reference joints of the next frame."""
+    nxt = env.refs.frame(env.ref_idx, env.t + 1)["joint_pos"]
+    return env._normalise(nxt)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_obs_groups_match_the_spec_for_every_variant(make_env, hold_refs, variant):
+    env = make_env(hold_refs(), num_envs=3, variant=variant)
+    obs = env.get_observations()
+    spec = obs_spec(variant)
+    assert list(obs.keys()) == list(spec)
+    for g in spec:
+        assert tuple(obs[g].shape) == (3, *group_shape(spec, g))
+    assert obs["critic"].shape[1] == (3263 if variant in ("full", "prox_only", "sim_only") else 2495)
+    assert obs["policy"].shape[1] == 951 and obs["future"].shape[1:] == (16, 56)
+
+
+def test_vecenv_contract_and_time_outs(make_env, hold_refs):
+    length = 6
+    env = make_env(hold_refs(length=length), num_envs=4, mode="eval")
+    assert env.num_actions == 27 and env.max_episode_length == length - 1
+    assert env.cfg is not None and env.episode_length_buf.shape == (4,)
+    for k in range(length - 1):
+        obs, rew, done, extras = env.step(reference_action(env))
+        assert isinstance(obs, TensorDict) and rew.shape == (4,) and done.shape == (4,) and done.dtype == torch.bool
+        assert extras["time_outs"].dtype == torch.bool and extras["time_outs"].shape == (4,)
+        assert all("/" in key for key in extras["log"])
+        assert torch.isfinite(rew).all()
+        if k < length - 2:
+            assert not done.any(), extras["log"]
+    # holding the home pose tracks every frame: every env times out at the last frame, completion 1
+    assert done.all() and extras["time_outs"].all()
+    assert extras["log"]["episode/completion"] == pytest.approx(1.0)
+    assert torch.allclose(env.reference_completion(), torch.ones(2))
+    assert len(env.completion_log) == 4
+    # after the automatic reset every env is back at frame 0
+    assert (env.t == 0).all() and (env.episode_length_buf == 0).all()
+
+
+def test_termination_gives_partial_completion(make_env, hold_refs):
+    refs = hold_refs(m=1, length=11)
+    refs.object_pos[0, 3:, 0] += 0.10  # the reference object jumps 10 cm away at frame 3
+    env = make_env(refs, num_envs=2, mode="eval")
+    for k in range(3):
+        _, _, done, extras = env.step(reference_action(env))
+    assert done.all() and not extras["time_outs"].any()
+    assert extras["log"]["termination/object_pos"] == pytest.approx(1.0)
+    # frames 1 and 2 were tracked out of 10
+    assert env.reference_completion()[0].item() == pytest.approx(2 / 10)
+
+
+def test_rewards_are_high_when_tracking_and_logged_per_term(make_env, hold_refs):
+    env = make_env(hold_refs(), num_envs=2, mode="eval")
+    _, rew, _, extras = env.step(reference_action(env))
+    log = extras["log"]
+    for term in ("wrist_pos", "wrist_rot", "fingertip_pos", "hand_joints", "object_pos", "object_rot"):
+        assert log[f"reward/{term}"] > 0.8, (term, log)
+    assert "reward/tactile_prox" in log and "reward/tactile_sim" in log
+    assert log["reward/Obj"] == pytest.approx(log["reward/object_pos"] + log["reward/object_rot"])
+
+
+def test_no_tactile_variant_logs_no_tactile_terms(make_env, hold_refs):
+    env = make_env(hold_refs(), num_envs=2, variant="no_tactile")
+    _, _, _, extras = env.step(torch.zeros(2, 27))
+    assert not any(k.startswith("reward/tactile") for k in extras["log"])
+
+
+def test_training_resets_are_seeded(make_env, hold_refs):
+    refs = hold_refs(m=3, length=30)
+    a = make_env(refs, num_envs=4, seed=7)
+    b = make_env(refs, num_envs=4, seed=7)
+    assert torch.equal(a.ref_idx, b.ref_idx) and torch.equal(a.start, b.start)
+    torch.testing.assert_close(a.aug.yaw, b.aug.yaw)
+    torch.testing.assert_close(a.get_observations()["policy"], b.get_observations()["policy"])
+    # augmentation is on in training: the joint1 reference carries the yaw
+    assert a.aug.yaw.abs().max() > 0
+
+
+def test_nan_actions_and_bad_input(make_env, hold_refs):
+    from dextag.errors import DextagError
+
+    env = make_env(hold_refs(), num_envs=2)
+    obs, rew, _, _ = env.step(torch.full((2, 27), float("nan")))
+    assert torch.isfinite(rew).all() and all(torch.isfinite(v).all() for v in obs.values())
+    with pytest.raises(DextagError, match="variant: expected one of"):
+        make_env(hold_refs(), num_envs=2, variant="bogus")
