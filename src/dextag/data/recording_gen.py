@@ -210,7 +210,7 @@ def generate_streams(seed: int = 0, cfg: GenConfig | None = None, demo_id: str |
     lost = np.zeros(len(true), bool)
     for _ in range(cfg.object_lost_bursts):
         k = rng.integers(1, max(len(true) - 3, 2))
-        lost[k:k + 2] = True
+        lost[k:k + 1 + int(rng.integers(2))] = True  # 1-2 frames: <= 0.1 s at 30 Hz
     if cfg.long_gap is not None:
         lost |= (true >= cfg.long_gap[0]) & (true <= cfg.long_gap[1])
     s.object_lost = lost

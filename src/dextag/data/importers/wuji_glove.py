@@ -1,0 +1,167 @@
+"""WUJI glove recordings (JSONL / MCAP, `dextag.data.recording`) -> time-aligned `Demo`s.
+
+Per-device clock offsets are added to the stamps; every stream is resampled onto one clock at
+`cfg.fps` (linear, slerp for rotations); the wrist is the tracker pose composed with the fixed
+controller-to-wrist transform. Short dropouts (<= `cfg.max_gap`) are interpolated and flagged in
+`extras["filled_<stream>"]`; longer ones split the demo (`long_gaps="split"`, each split reported)
+or raise (`"error"`). Nothing is filled silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from dextag import geometry
+from dextag.constants import DEMO_FPS
+from dextag.data.calibrate import correct
+from dextag.data.demo import PHASES, Demo
+from dextag.data.layout import GloveLayout, load_layout
+from dextag.data.recording import STREAMS, Streams, read_recording
+from dextag.data.timesync import Bracket, bracket, common_clock, filled, interp_linear, interp_nearest, interp_slerp, runs, sort_unique
+from dextag.errors import DextagError
+
+
+@dataclass
+class ImportConfig:
+    """How glove recordings become demos. Defaults: the control rate and a plausible glove mount."""
+
+    fps: float = DEMO_FPS  # Hz of the common clock
+    clock_offsets: dict[str, float] = field(default_factory=lambda: {"glove": 0.0, "tracker": 0.0, "camera": 0.0})
+    """s added to each device's stamps to put it on the common clock"""
+    controller_to_wrist_pos: tuple[float, float, float] = (0.06, 0.0, 0.02)
+    """m, the wrist (palm frame origin) in the controller frame; from the glove mount calibration"""
+    controller_to_wrist_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # wxyz
+    max_gap: float = 0.15  # s; a stream gap up to this is interpolated (a few lost camera frames)
+    long_gaps: str = "split"  # "split" the demo at longer gaps (reported) or "error"
+    min_segment: float = 0.5  # s; pieces shorter than this after a split are dropped (reported)
+    min_fingertip_confidence: float = 0.5
+    min_object_confidence: float = 0.5
+
+    def check(self) -> None:
+        if self.long_gaps not in ("split", "error"):
+            raise DextagError(f"ImportConfig.long_gaps: expected 'split' or 'error', found {self.long_gaps!r}")
+        if not self.fps > 0 or not self.max_gap >= 0:
+            raise DextagError(f"ImportConfig: expected fps > 0 and max_gap >= 0, found fps={self.fps}, max_gap={self.max_gap}")
+
+
+@dataclass
+class _Stream:
+    """One resampled stream: its valid samples on the common clock and their bracket at output times."""
+
+    t: np.ndarray
+    values: tuple[np.ndarray, ...]
+    b: Bracket | None = None
+
+
+def _valid_streams(s: Streams, cfg: ImportConfig, layout: GloveLayout, where: str) -> dict[str, _Stream]:
+    """Valid samples per stream (per finger for fingertips), stamps moved to the common clock."""
+    def clock(name: str, t: np.ndarray) -> np.ndarray:
+        return np.asarray(t, np.float64) + float(cfg.clock_offsets.get(s.devices[name], 0.0))
+
+    tac_ok = np.isfinite(s.tactile[:, layout.valid]).all(axis=1) if len(s.tactile) else np.zeros(0, bool)
+    tactile = np.where(layout.valid, np.nan_to_num(s.tactile), 0.0).astype(np.float32)
+    out = {"tactile": _Stream(*_unique(clock("tactile", s.tactile_t)[tac_ok], tactile[tac_ok]))}
+    ft_t = clock("fingertips", s.fingertip_t)
+    for f in range(5):
+        ok = (s.fingertip_conf[:, f] >= cfg.min_fingertip_confidence) & np.isfinite(s.fingertip_pos[:, f]).all(-1)
+        out[f"finger{f}"] = _Stream(*_unique(ft_t[ok], s.fingertip_pos[ok, f], s.fingertip_quat[ok, f]))
+    out["tracker"] = _Stream(*_unique(clock("tracker", s.tracker_t), s.tracker_pos, s.tracker_quat))
+    ok = ~s.object_lost & (s.object_conf >= cfg.min_object_confidence) & np.isfinite(s.object_pos).all(-1)
+    out["object"] = _Stream(*_unique(clock("object", s.object_t)[ok], s.object_pos[ok], s.object_quat[ok]))
+    for name, st in out.items():
+        if len(st.t) < 2:
+            raise DextagError(f"{where}/{name}: expected at least 2 valid samples, found {len(st.t)}")
+    return out
+
+
+def _unique(t, *values):
+    t, *values = sort_unique(t, *values)
+    return t, tuple(values)
+
+
+def _wrist(pos: np.ndarray, quat: np.ndarray, cfg: ImportConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Tracker world pose (T,3),(T,4) composed with the controller-to-wrist transform -> wrist pose."""
+    q = torch.from_numpy(quat)
+    c_pos = torch.tensor(cfg.controller_to_wrist_pos, dtype=torch.float64).expand(len(q), 3)
+    c_quat = torch.tensor(cfg.controller_to_wrist_quat, dtype=torch.float64).expand(len(q), 4)
+    return pos + geometry.quat_apply(q, c_pos).numpy(), geometry.quat_normalize(geometry.quat_mul(q, c_quat)).numpy()
+
+
+def _extras(s: Streams, cfg: ImportConfig, t_out: np.ndarray) -> dict[str, np.ndarray]:
+    """Extra streams at the output times: linear for floats, nearest for integer/bool labels."""
+    out = {}
+    for name, (device, t, values) in s.extras.items():
+        t, values = sort_unique(np.asarray(t, float) + cfg.clock_offsets.get(device, 0.0), np.asarray(values))
+        b = bracket(t, np.clip(t_out, t[0], t[-1]), np.inf)
+        out[name] = interp_linear(values, b) if values.dtype.kind == "f" else interp_nearest(values, b)
+    return out
+
+
+def import_streams(s: Streams, cfg: ImportConfig | None = None, background: np.ndarray | None = None,
+                   layout: GloveLayout | None = None, where: str = "<streams>",
+                   report: list[str] | None = None, source: str = "wuji_glove") -> list[Demo]:
+    """Resample one recording's streams into demos (one per gap-free segment). See module docstring."""
+    cfg, layout = cfg or ImportConfig(), layout or load_layout()
+    cfg.check()
+    report = report if report is not None else []
+    if s.kind != "demo" or not s.object:
+        raise DextagError(f"{where}: expected a demo recording with an object, found kind={s.kind!r} object={s.object!r}")
+    streams = _valid_streams(s, cfg, layout, where)
+    t_out = common_clock(max(st.t[0] for st in streams.values()), min(st.t[-1] for st in streams.values()), cfg.fps)
+    if len(t_out) < 2:
+        raise DextagError(f"{where}: expected streams that overlap in time, found an overlap of {len(t_out)} frames")
+    for st in streams.values():
+        st.b = bracket(st.t, t_out, cfg.max_gap)
+    covered = np.logical_and.reduce([st.b.covered for st in streams.values()])
+    gaps = [(a, b) for a, b in runs(~covered)]
+    for a, b in gaps:
+        names = [n for n, st in streams.items() if not st.b.covered[a:b].all()]
+        line = (f"{where}: gap longer than {cfg.max_gap:g} s in {', '.join(names)} at t = "
+                f"{t_out[a]:.3f}..{t_out[b - 1]:.3f} s")
+        if cfg.long_gaps == "error":
+            raise DextagError(line + f" ({len(gaps)} such gaps; use long_gaps='split' to split the demo)")
+        report.append(line + ": demo split")
+    segments = []
+    for a, b in runs(covered):
+        if (b - a) / cfg.fps < cfg.min_segment:
+            report.append(f"{where}: dropped a {(b - a) / cfg.fps:.2f} s piece at t = {t_out[a]:.3f} s "
+                          f"(shorter than min_segment {cfg.min_segment:g} s)")
+        else:
+            segments.append((a, b))
+    if not segments:
+        raise DextagError(f"{where}: expected at least one gap-free piece of {cfg.min_segment:g} s, found none")
+
+    tac = streams["tactile"]
+    raw = interp_linear(tac.values[0], tac.b)
+    raw[:, ~layout.valid] = np.nan
+    bg = np.zeros(layout.valid.shape, np.float32) if background is None else np.asarray(background, np.float32)
+    fingers = [streams[f"finger{f}"] for f in range(5)]
+    fp = np.stack([interp_linear(st.values[0], st.b) for st in fingers], axis=1)
+    fq = np.stack([interp_slerp(st.values[1], st.b) for st in fingers], axis=1)
+    tr = streams["tracker"]
+    wrist_pos, wrist_quat = _wrist(interp_linear(tr.values[0], tr.b), interp_slerp(tr.values[1], tr.b), cfg)
+    ob = streams["object"]
+    extras = _extras(s, cfg, t_out)
+    phase = extras.pop("phase", np.zeros(len(t_out), np.int64))
+    phase = np.clip(phase, 0, len(PHASES) - 1).astype(np.int8)
+    extras.update({f"filled_{name}": filled(st.b, st.t) for name, st in
+                   (("tactile", tac), ("tracker", tr), ("object", ob))})
+    extras["filled_fingertips"] = np.stack([filled(st.b, st.t) for st in fingers], axis=1)
+    full = Demo(demo_id=s.demo_id, object=s.object, fps=cfg.fps, t=t_out, wrist_pos=wrist_pos, wrist_quat=wrist_quat,
+                fingertip_pos=fp, fingertip_quat=fq, tactile_raw=raw, tactile=correct(raw, bg, layout.valid),
+                object_pos=interp_linear(ob.values[0], ob.b), object_quat=interp_slerp(ob.values[1], ob.b),
+                phase=phase, source=source, extras=extras)
+    if len(segments) == 1:
+        return [full.slice(*segments[0])]
+    return [full.slice(a, b, demo_id=f"{s.demo_id}-{k}") for k, (a, b) in enumerate(segments)]
+
+
+def import_recording(path: str | Path, cfg: ImportConfig | None = None, background: np.ndarray | None = None,
+                     fmt: str = "auto", layout: GloveLayout | None = None, report: list[str] | None = None) -> list[Demo]:
+    """Read a `.jsonl` / `.mcap` glove recording and resample it into demos."""
+    streams = read_recording(path, fmt)
+    return import_streams(streams, cfg, background, layout, where=str(path), report=report)
