@@ -92,6 +92,15 @@ def test_grid_exact_at_voxels_and_outside_box(tmp_path):
     assert object_sdf([part], _q([0.12, 0.0, 0.0])).item() == pytest.approx(0.07, abs=1e-5)
 
 
+def test_grid_spanning_part_box_without_origin(tmp_path):
+    grid = _sphere_grid()  # samples on [-0.08, 0.08]^3
+    path = tmp_path / "g.npz"
+    np.savez(path, sdf=grid.values.numpy())
+    part = P("grid", (0.08, 0.08, 0.08), pos=(0.0, 0.0, 0.1), grid=str(path))
+    d = object_sdf([part], _q([0.0, 0.0, 0.1], [0.0, 0.03, 0.1]))
+    torch.testing.assert_close(d, _q(-0.05, -0.02), atol=2e-3, rtol=0)
+
+
 def test_bad_parts_are_rejected(tmp_path):
     with pytest.raises(ValueError, match="expected type"):
         object_sdf([P("torus", (1.0,))], _q([0, 0, 0]))
@@ -101,7 +110,7 @@ def test_bad_parts_are_rejected(tmp_path):
         object_sdf([], _q([0, 0, 0]))
     bad = tmp_path / "bad.npz"
     np.savez(bad, values=np.zeros((3, 3, 3)))
-    with pytest.raises(ValueError, match="missing origin, spacing"):
+    with pytest.raises(ValueError, match="origin and spacing"):
         object_sdf([P("grid", (), grid=str(bad))], _q([0, 0, 0]))
 
 

@@ -12,8 +12,9 @@ semantics:
 | box | (hx, hy, hz) | half-extents (exact) |
 | grid | unused | trilinear interpolation of a voxel SDF (see `SdfGrid`) |
 
-A grid part's `grid` is either an `SdfGrid` or a path to an `.npz` with `values (X,Y,Z) float` (m, negative
-inside), `origin (3,)` (part-frame position of voxel [0,0,0]) and `spacing` (scalar or (3,), m). Points
+A grid part's `grid` is either an `SdfGrid` or a path to an `.npz` with `values` (or `sdf`) `(X,Y,Z) float`
+(m, negative inside) and either `origin (3,)` (part-frame position of voxel [0,0,0]) + `spacing` (scalar or
+(3,), m), or neither: then the samples span the box of half-extents `Part.size` centred on the part. Points
 outside the grid box read the interpolated value at the nearest box point plus the distance to the box.
 """
 
@@ -41,16 +42,25 @@ class SdfGrid:
     spacing: Tensor
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "SdfGrid":
+    def load(cls, path: str | os.PathLike, half_extents: Sequence[float] | None = None) -> "SdfGrid":
+        """Read `values` (or `sdf`) (X,Y,Z) from an `.npz`; `origin`/`spacing` from the file, or else a box
+        centred on the part origin with `half_extents` (the grid Part's `size`)."""
         with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in ("values", "origin", "spacing") if k not in z.files]
-            if missing:
-                raise ValueError(f"{path}: SDF grid needs keys values, origin, spacing; missing {', '.join(missing)}")
-            values = np.asarray(z["values"], dtype=np.float32)
-            origin = np.asarray(z["origin"], dtype=np.float32).reshape(3)
-            spacing = np.broadcast_to(np.asarray(z["spacing"], dtype=np.float32).reshape(-1), (3,)).copy()
-        if values.ndim != 3 or min(values.shape) < 2:
-            raise ValueError(f"{path}: SDF grid values must be (X,Y,Z) with every side >= 2, found {values.shape}")
+            key = "values" if "values" in z.files else "sdf" if "sdf" in z.files else None
+            if key is None:
+                raise ValueError(f"{path}: SDF grid needs an array 'values' (or 'sdf'), found {', '.join(z.files)}")
+            values = np.asarray(z[key], dtype=np.float32)
+            if values.ndim != 3 or min(values.shape) < 2:
+                raise ValueError(f"{path}: SDF grid values must be (X,Y,Z) with every side >= 2, found {values.shape}")
+            if "origin" in z.files and "spacing" in z.files:
+                origin = np.asarray(z["origin"], dtype=np.float32).reshape(3)
+                spacing = np.broadcast_to(np.asarray(z["spacing"], dtype=np.float32).reshape(-1), (3,)).copy()
+            elif half_extents is not None and len(half_extents) >= 3:
+                half = np.asarray(half_extents[:3], dtype=np.float32)
+                origin = -half
+                spacing = 2 * half / (np.asarray(values.shape, dtype=np.float32) - 1)
+            else:
+                raise ValueError(f"{path}: SDF grid needs origin and spacing, or a Part size with 3 half-extents")
         return cls(torch.from_numpy(values), torch.from_numpy(origin), torch.from_numpy(spacing))
 
     @property
@@ -151,7 +161,7 @@ def compile_parts(parts: Sequence[Any], device: torch.device | str = "cpu",
             g = getattr(part, "grid", None)
             if g is None:
                 raise ValueError(f"part {i} (grid): expected a grid file or SdfGrid, found None")
-            grid = g if isinstance(g, SdfGrid) else SdfGrid.load(g)
+            grid = g if isinstance(g, SdfGrid) else SdfGrid.load(g, size if len(size) >= 3 else None)
         pos = np.asarray(part.pos if part.pos is not None else np.zeros(3), dtype=np.float64).reshape(3)
         quat = np.asarray(part.quat if part.quat is not None else [1, 0, 0, 0], dtype=np.float64).reshape(4)
         quat = quat / np.linalg.norm(quat)
