@@ -104,45 +104,50 @@ def _run_stage(stage: Stage, log_path: Path) -> tuple[int, float]:
     return proc.returncode, time.perf_counter() - start
 
 
-def run(cfg: DemoConfig) -> dict:
+def run_stages(all_stages: list[Stage], out: Path, skip=(), redo=()) -> dict:
+    """Run stages in order, skipping finished ones (recorded in `out/stages.json`); returns the state."""
     from rich.console import Console
 
     console = Console()
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    (cfg.out / "logs").mkdir(exist_ok=True)
-    state_path = cfg.out / "stages.json"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(exist_ok=True)
+    state_path = out / "stages.json"
     state = _load_state(state_path)
-    all_stages = stages(cfg)
-    unknown = (set(cfg.skip) | set(cfg.redo)) - {s.name for s in all_stages}
+    unknown = (set(skip) | set(redo)) - {s.name for s in all_stages}
     if unknown:
-        raise DextagError(f"demo: unknown stage(s) {sorted(unknown)}; stages are {[s.name for s in all_stages]}")
-    t0 = time.perf_counter()
+        raise DextagError(f"unknown stage(s) {sorted(unknown)}; stages are {[s.name for s in all_stages]}")
     for i, stage in enumerate(all_stages, 1):
         prefix = f"[{i:2d}/{len(all_stages)}] {stage.name:<9}"
-        if stage.name in cfg.skip:
+        if stage.name in skip:
             console.print(f"{prefix} [yellow]skipped[/]")
             state[stage.name] = {"status": "skipped"}
             continue
-        if state.get(stage.name, {}).get("status") == "done" and stage.name not in cfg.redo:
+        if state.get(stage.name, {}).get("status") == "done" and stage.name not in redo:
             console.print(f"{prefix} [green]done earlier[/] ({state[stage.name]['seconds']:.1f} s)")
             continue
         with console.status(f"{prefix} {stage.title} …"):
-            code, seconds = _run_stage(stage, cfg.out / "logs" / f"{stage.name}.log")
+            code, seconds = _run_stage(stage, out / "logs" / f"{stage.name}.log")
         ok = code == 0
         state[stage.name] = {"status": "done" if ok else "failed", "seconds": round(seconds, 2),
                              "command": "dextag " + " ".join(stage.argv)}
         write_text_atomic(state_path, json.dumps(state, indent=2))
         if not ok:
-            tail = (cfg.out / "logs" / f"{stage.name}.log").read_text().strip().splitlines()[-5:]
-            console.print(f"{prefix} [red]failed[/] after {seconds:.1f} s (log: {cfg.out}/logs/{stage.name}.log)")
+            tail = (out / "logs" / f"{stage.name}.log").read_text().strip().splitlines()[-5:]
+            console.print(f"{prefix} [red]failed[/] after {seconds:.1f} s (log: {out}/logs/{stage.name}.log)")
             for line in tail:
                 console.print(f"    {line}")
-            raise DextagError(f"demo: stage {stage.name!r} failed (exit {code}); see {cfg.out}/logs/{stage.name}.log")
+            raise DextagError(f"stage {stage.name!r} failed (exit {code}); see {out}/logs/{stage.name}.log")
         console.print(f"{prefix} [green]ok[/] {seconds:6.1f} s  {stage.title}")
+    return state
+
+
+def run(cfg: DemoConfig) -> dict:
+    t0 = time.perf_counter()
+    state = run_stages(stages(cfg), cfg.out, cfg.skip, cfg.redo)
     from dextag.report import write_report
 
     report = write_report(cfg.out, state)
-    console.print(f"report: {report} ({time.perf_counter() - t0:.0f} s this run)")
+    print(f"report: {report} and {report.with_suffix('.html')} ({time.perf_counter() - t0:.0f} s this run)")
     return state
 
 
