@@ -21,6 +21,7 @@ Every other global is refused with a one-line `DextagError` naming the file and 
 
 from __future__ import annotations
 
+import _compat_pickle
 import io
 import os
 import pickle
@@ -155,6 +156,10 @@ class RestrictedUnpickler(pickle.Unpickler):
     """`pickle.Unpickler` whose `find_class` only resolves `ALLOWED_GLOBALS`; persistent ids are refused."""
 
     def find_class(self, module: str, name: str):
+        # python-2 names (`__builtin__.set` in protocol <= 2), mapped as pickle's own find_class does;
+        # the result must still be on the allow-list
+        module, name = _compat_pickle.NAME_MAPPING.get((module, name), (module, name))
+        module = _compat_pickle.IMPORT_MAPPING.get(module, module)
         try:
             return ALLOWED_GLOBALS[(module, name)]
         except KeyError:
