@@ -29,3 +29,52 @@ def correct(raw: np.ndarray, bg: np.ndarray, valid: np.ndarray | None = None) ->
     if valid is not None:
         out = np.where(valid, out, 0.0)
     return out.astype(np.float32)
+
+
+def calibration_maps(paths, fmt: str = "auto") -> np.ndarray:
+    """Stack the tactile frames (K,24,32) of calibration recordings (.jsonl/.mcap, kind "calibration")
+    or of `.npy` arrays (K,24,32). Raises `DextagError` for anything else."""
+    from dextag.data.recording import read_recording
+    from dextag.errors import DextagError
+
+    stacks = []
+    for path in map(str, paths):
+        if path.endswith(".npy"):
+            try:
+                maps = np.load(path, allow_pickle=False)
+            except (OSError, ValueError) as err:
+                raise DextagError(f"{path}: expected a .npy array of maps (K,24,32), found {err}") from None
+            if maps.ndim == 2:
+                maps = maps[None]
+        else:
+            rec = read_recording(path, fmt)
+            if rec.kind != "calibration":
+                raise DextagError(f"{path}:/header/kind: expected 'calibration' (no-object recording), found {rec.kind!r}")
+            maps = rec.tactile
+        if maps.ndim != 3 or maps.shape[1:] != (24, 32) or len(maps) == 0 or maps.dtype.kind != "f":
+            raise DextagError(f"{path}: expected calibration maps (K>=1,24,32) float, found {maps.shape} {maps.dtype}")
+        stacks.append(maps.astype(np.float32))
+    if not stacks:
+        raise DextagError("calibrate: expected at least one calibration recording, found none")
+    return np.concatenate(stacks)
+
+
+def load_background(path) -> np.ndarray:
+    """A background map (24,32) float32 from a `.npy` file or from a dataset's /calibration/background."""
+    from dextag.errors import DextagError
+
+    path = str(path)
+    if path.endswith(".npy"):
+        try:
+            bg = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as err:
+            raise DextagError(f"{path}: expected a .npy background map (24,32), found {err}") from None
+    else:
+        from dextag.data.store import open_dataset
+
+        bg = open_dataset(path).background
+        if bg is None:
+            raise DextagError(f"{path}:/calibration/background: expected a background map, found none")
+    if bg.shape != (24, 32) or bg.dtype.kind != "f" or not np.isfinite(bg).all():
+        raise DextagError(f"{path}: expected a finite (24,32) background map, found {bg.shape} {bg.dtype}")
+    return bg.astype(np.float32)

@@ -16,6 +16,7 @@ from dextag.errors import DextagError
 # sub -> (module, function, help)
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "synth": ("dextag.synth.cli", "main", "synthetic demonstrations (written and imported like real recordings)"),
+    "generate": ("dextag.data.cli_generate", "main", "random glove recordings (JSONL/MCAP) + a calibration recording"),
     "import": ("dextag.data.cli_import", "main", "import recordings (--format jsonl|mcap|auto|oakink2) into an HDF5 dataset"),
     "calibrate": ("dextag.data.cli_calibrate", "main", "tactile background from no-object recordings; apply to a dataset"),
     "validate": ("dextag.data.cli_validate", "main", "check HDF5 datasets against the schema; lists every failure"),

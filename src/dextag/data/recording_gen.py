@@ -133,7 +133,9 @@ def _true_motion(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarra
     fingertip_pos = REST_FINGERTIPS[None] + flex + 0.002 * np.sin(2 * np.pi * (u[:, None, None] * 3 + rng.uniform(0, 1, (1, 5, 1))))
     curl = torch.from_numpy(np.stack([0.6 * close] * 5, -1)[..., None] * np.array([0.0, 1.0, 0.0]))  # about +y
     fingertip_quat = geometry.axis_angle_to_quat(curl).numpy()
-    contact = hold[:, None] * np.array([1.0, 1.0, 0.9, 0.6, 0.3])[None] * (rng.uniform(0.8, 1.0, 5)[None])
+    grip = np.clip(2.0 * hold - 1.0, 0.0, 1.0)  # pads touch once the hand is half closed
+    strength = np.array([1.0, 1.0, 0.9, 0.6, 0.3]) * rng.uniform(0.8, 1.0, 5) * (rng.uniform(size=5) > [0, 0, 0.1, 0.3, 0.5])
+    contact = grip[:, None] * strength[None]
     return {"wrist_pos": wrist_pos, "wrist_quat": wrist_quat, "fingertip_pos": fingertip_pos,
             "fingertip_quat": fingertip_quat, "object_pos": object_pos, "object_quat": object_quat,
             "contact": contact, "curl": close}
@@ -152,13 +154,14 @@ def glove_background_profile(layout: GloveLayout, seed: int = 0) -> np.ndarray:
 def _tactile(curl: np.ndarray, contact: np.ndarray, layout: GloveLayout, rng, profile) -> np.ndarray:
     """Raw maps (n,24,32): background scaled by curl + pressure on fingertip pads and palm while holding."""
     lo, hi = layout.value_range
-    maps = (0.3 + 0.7 * curl)[:, None, None] * profile[None]
+    pressure = np.zeros((len(curl), *profile.shape))
     for i in range(5):
         pad = layout.regions[f"f{i + 1}_distal"]
-        maps[:, pad] += (8.0 * contact[:, i])[:, None] * rng.uniform(0.5, 1.0, pad.sum())[None]
+        pressure[:, pad] += (8.0 * contact[:, i])[:, None] * rng.uniform(0.5, 1.0, pad.sum())[None]
     palm = layout.regions["palm_center"]
-    maps[:, palm] += (3.0 * contact[:, 1])[:, None] * rng.uniform(0.2, 1.0, palm.sum())[None]
-    maps += rng.normal(0, 0.02, maps.shape) * (maps > 0)
+    pressure[:, palm] += (3.0 * contact[:, 1])[:, None] * rng.uniform(0.2, 1.0, palm.sum())[None]
+    pressure += rng.normal(0, 0.05, pressure.shape) * (pressure > 0)  # sensor noise under load
+    maps = (0.3 + 0.7 * curl)[:, None, None] * profile[None] + np.maximum(pressure, 0)
     maps = np.clip(maps, lo, hi).astype(np.float32)
     maps[:, ~layout.valid] = np.nan
     return maps
