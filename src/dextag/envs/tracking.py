@@ -170,7 +170,8 @@ class TrackingEnv(VecEnv):
         self.reference_completions = torch.full((self.refs.num_refs,), float("nan"), device=dev)
         self.completion_log: list[tuple[int, float]] = []
         self.episodes_finished = torch.zeros(n, dtype=torch.long, device=dev)
-        self._episode_sums: dict[str, Tensor] = {}
+        self.last_reward_terms: dict[str, Tensor] = {}  # unweighted (N,) terms of the last step
+        self.last_terminations: dict[str, Tensor] = {}  # (N,) bool reasons of the last step
 
         self._reset_envs(torch.arange(n, device=dev))
         self.state = self.backend.state()
@@ -199,6 +200,7 @@ class TrackingEnv(VecEnv):
         reasons = TERM.compute_terminations(s, target["fingertip_world"], target["object_pos"], target["object_quat"],
                                             self.limits, self.common_step_counter, self.symmetry_axis)
         terminated = TERM.any_termination(reasons)
+        self.last_reward_terms, self.last_terminations = terms, reasons  # (N,) each: replay and evaluation
         time_out = (self.t >= self.refs.lengths[self.ref_idx] - 1) & ~terminated
         done = terminated | time_out
 
@@ -264,6 +266,14 @@ class TrackingEnv(VecEnv):
         self.history[ids] = step[:, None, :].expand(n_ids, CRITIC_HISTORY, HISTORY_STEP_DIM)
 
     # --- pieces ---------------------------------------------------------------------------------
+
+    def reference_action(self) -> Tensor:
+        """(N,27) the action that commands the next (augmented) reference joints: open-loop replay.
+
+        Absolute mode: the joints normalised to [-1, 1]; residual mode: zeros.
+        """
+        nxt = self._targets(self.refs.frame(self.ref_idx, self.t + 1))["joint_pos"]
+        return self._normalise(nxt)
 
     def _ctrl(self, action: Tensor) -> Tensor:
         if self.cfg.action_mode == "residual":
