@@ -122,4 +122,4 @@ def test_hammer_swings_raise_the_head_about_the_grip():
     assert head_rise == pytest.approx(0.08 * np.sin(np.radians(30.0)), abs=1e-6)
     head_drop = (cfg.lift_height + geom.rest_height) - tr.object_pos[func, 2].min()
     assert head_drop == pytest.approx(0.08 * np.sin(np.radians(10.0)), abs=1e-6)
-    np.testing.assert_allclose(tr.object_pos[-1], [0.45, 0.0, 0.015], atol=1e-9)
+    np.testing.assert_allclose(tr.object_pos[-1], [0.0, 0.0, 0.015], atol=1e-9)

@@ -26,7 +26,7 @@ class HammerGeometry:
 
 @dataclass(frozen=True)
 class HammerSwingConfig:
-    start_xy: tuple[float, float] = (0.45, 0.0)  # m, world
+    start_xy: tuple[float, float] = (0.0, 0.0)  # m, world (the scene's default object placement)
     start_yaw: float = 0.0  # rad
     lift_height: float = 0.15  # m, origin rise before swinging
     n_swings: int = 3

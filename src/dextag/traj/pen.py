@@ -32,14 +32,14 @@ class PenGeometry:
 @dataclass(frozen=True)
 class PenWritingConfig:
     text: str = "HELLO"
-    origin: tuple[float, float] = (0.40, -0.08)  # m, world xy of the first letter's baseline start
+    origin: tuple[float, float] = (-0.08, 0.06)  # m, world xy of the first letter's baseline start
     letter_height: float = 0.04  # m, cap height
     yaw: float = 0.0  # rad, direction of the baseline (0 = world +x)
     tilt_deg: float = 15.0  # pen tilt from vertical while writing, leaning back against the writing direction
     write_speed: float = 0.03  # m/s along a stroke
     travel_speed: float = 0.06  # m/s between strokes (pen up)
     lift_height: float = 0.015  # m, tip height between strokes
-    start_xy: tuple[float, float] = (0.45, 0.12)  # m, world xy where the pen lies at the start and end
+    start_xy: tuple[float, float] = (0.0, 0.0)  # m, world xy where the pen lies at the start and end (scene default)
     start_yaw: float = 0.0  # rad, direction of pen_axis while lying (world z rotation from +x)
     pickup_height: float = 0.10  # m, tip height after the pickup lift
     hold_time: float = 1.0  # s at rest before pickup and after placing

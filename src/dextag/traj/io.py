@@ -1,0 +1,66 @@
+"""Rule-based trajectories as `Demo` records (the reference format the student consumes).
+
+A rule-based trajectory has only object targets. The `Demo` contract requires the hand fields, so
+they are filled with NaN-free placeholders and the demo says so:
+- `source = "rule_based"`, `extras["hand_placeholder"] = [1]` (int8): consumers must not use the hand
+  fields; the student (object-only interface) never reads them.
+- `wrist_pos` = `object_pos` (T,3), `wrist_quat` = identity, `fingertip_pos` = 0 (T,5,3),
+  `fingertip_quat` = identity; no tactile, no `hand_qpos`/`arm_qpos` (so `is_reference` is False).
+- `phase` uses `dextag.data.demo.PHASES` (the planner's "release" is stored as "place");
+  `extras["pen_down"]` (T,) int8 marks frames with the marker tip on the table.
+The planner's resolved config is stored as JSON in `extras["traj_params"]` (a 0-d bytes array).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from dextag.assets.objects import ObjectSpec
+from dextag.data.demo import PHASES, Demo
+from dextag.traj.hammer import HammerGeometry
+from dextag.traj.path import ObjectTrajectory
+from dextag.traj.pen import PenGeometry
+
+SOURCE = "rule_based"
+
+
+def pen_geometry(spec: ObjectSpec) -> PenGeometry:
+    """Tip = the end of the pen body along its symmetry axis; radius = rest height."""
+    axis = np.asarray(spec.symmetry_axis if spec.symmetry_axis is not None else (1.0, 0.0, 0.0), np.float64)
+    half = max(p.size[1] if p.type in ("capsule", "cylinder") else max(p.size) for p in spec.parts)
+    if any(p.type == "capsule" for p in spec.parts):
+        half += max(p.size[0] for p in spec.parts if p.type == "capsule")
+    return PenGeometry(pen_axis=tuple(axis / np.linalg.norm(axis)), tip_offset=float(half), radius=spec.rest_height)
+
+
+def hammer_geometry(spec: ObjectSpec, grip_from_origin: float = 0.06) -> HammerGeometry:
+    """Head = the heaviest part; the handle points away from it; grip `grip_from_origin` m down the handle."""
+    masses = spec.part_masses()
+    head = spec.parts[int(np.argmax(masses))]
+    to_head = np.asarray(head.pos, np.float64)
+    handle = -to_head / np.linalg.norm(to_head) if np.linalg.norm(to_head) > 0 else np.array([-1.0, 0.0, 0.0])
+    return HammerGeometry(handle_axis=tuple(handle), grip_offset=tuple(handle * grip_from_origin),
+                          rest_height=spec.rest_height)
+
+
+def to_demo(traj: ObjectTrajectory, demo_id: str, object_name: str) -> Demo:
+    T = len(traj)
+    phase = np.array([PHASES.index(n if n in PHASES else "place") for n in ObjectTrajectory.PHASES], np.int8)
+    unit = np.zeros(4)
+    unit[0] = 1.0
+    return Demo(
+        demo_id=demo_id, object=object_name, fps=traj.fps, t=traj.t.astype(np.float64),
+        wrist_pos=traj.object_pos.copy(), wrist_quat=np.tile(unit, (T, 1)),
+        fingertip_pos=np.zeros((T, 5, 3)), fingertip_quat=np.tile(unit, (T, 5, 1)),
+        tactile_raw=None, tactile=None,
+        object_pos=traj.object_pos.astype(np.float64), object_quat=traj.object_quat.astype(np.float64),
+        phase=phase[traj.phase], source=SOURCE,
+        extras={"pen_down": traj.pen_down.astype(np.int8), "hand_placeholder": np.ones(1, np.int8),
+                "traj_params": np.array(json.dumps(traj.params, default=float).encode())},
+    )
+
+
+def is_rule_based(demo: Demo) -> bool:
+    return demo.source == SOURCE or "hand_placeholder" in demo.extras

@@ -1,0 +1,39 @@
+"""A picture of a planned object trajectory: top view of the tool path (pen-down strokes solid,
+pen-up travel dashed) and the height over time, coloured by phase."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dextag.data.plots import _pyplot, _save
+from dextag.traj.path import ObjectTrajectory
+
+
+def plot_trajectory(traj: ObjectTrajectory, path: str | Path, point: np.ndarray | None = None,
+                    title: str = "") -> Path:
+    """`point` (T,3) m, world: the tracked point (the pen tip); default the object origin."""
+    plt = _pyplot()
+    p = traj.object_pos if point is None else point
+    fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [1.3, 1]})
+    down = traj.pen_down
+    up_xy = np.where(down[:, None], np.nan, p[:, :2])
+    ax_xy.plot(up_xy[:, 0], up_xy[:, 1], "--", color="0.6", lw=0.8, label="tool up")
+    if down.any():
+        dn = np.where(down[:, None], p[:, :2], np.nan)
+        ax_xy.plot(dn[:, 0], dn[:, 1], "-", color="C0", lw=2.0, label="pen down")
+    ax_xy.plot(*p[0, :2], "go", label="start")
+    ax_xy.set_aspect("equal")
+    ax_xy.set_xlabel("x (m, world)")
+    ax_xy.set_ylabel("y (m, world)")
+    ax_xy.legend(loc="best", fontsize=8)
+    for k, name in enumerate(ObjectTrajectory.PHASES):
+        sel = traj.phase == k
+        if sel.any():
+            ax_z.plot(traj.t[sel], p[sel, 2], ".", ms=2, label=name)
+    ax_z.set_xlabel("t (s)")
+    ax_z.set_ylabel("z (m)")
+    ax_z.legend(loc="best", fontsize=8, markerscale=4)
+    fig.suptitle(title or f"{traj.kind}: {len(traj)} frames at {traj.fps:g} Hz")
+    return _save(fig, path)
