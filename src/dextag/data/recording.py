@@ -98,8 +98,12 @@ class _Reader:
 
     def number(self, msg: dict, key: str, where: str) -> float:
         value = msg.get(key)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-            self.fail(f"{where}/{key}", "a finite number", repr(value))
+        try:
+            ok = not isinstance(value, bool) and isinstance(value, (int, float)) and bool(np.isfinite(float(value)))
+        except OverflowError:
+            ok = False
+        if not ok:
+            self.fail(f"{where}/{key}", "a finite number", repr(value)[:40])
         return float(value)
 
     def array(self, msg: dict, key: str, shape: tuple, where: str, allow_null: bool = False) -> np.ndarray:
@@ -108,7 +112,7 @@ class _Reader:
             return np.full(shape, np.nan)
         try:
             arr = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             arr = None
         if arr is None or arr.shape != shape or not np.isfinite(arr).all():
             self.fail(f"{where}/{key}", f"finite numbers of shape {shape}", repr(value))
@@ -153,7 +157,7 @@ class _Reader:
         elif topic.startswith(EXTRAS_PREFIX) and len(topic) > len(EXTRAS_PREFIX):
             try:
                 value = np.asarray(msg.get("value"))
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 value = np.asarray(None)
             if value.dtype.kind not in "biuf":
                 self.fail(f"{where}/value", "a number or nested list of numbers", repr(msg.get("value")))

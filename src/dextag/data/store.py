@@ -208,7 +208,8 @@ def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
         for demo_id in names:
             try:
                 g = f["demos"][demo_id]
-                arrays = {k: np.asarray(g[k][()]) for k in g.keys() if isinstance(g[k], h5py.Dataset)}
+                arrays = {k: (np.asarray(g[k][()]) if isinstance(g[k], h5py.Dataset) else g[k])  # a Group is reported
+                          for k in g.keys() if isinstance(g[k], h5py.Dataset) or k in FIELDS}
                 raw.demos[demo_id] = (arrays, _attrs(g))
             except H5_ERRORS as err:
                 problems.append(f"{path}:{demo_id}: expected a readable demo group, found damaged data ({type(err).__name__})")

@@ -24,6 +24,8 @@ from dextag.data.recording import STREAMS, Streams, read_recording
 from dextag.data.timesync import Bracket, bracket, common_clock, filled, interp_linear, interp_nearest, interp_slerp, runs, sort_unique
 from dextag.errors import DextagError
 
+MAX_FRAMES = 2_000_000  # ~11 h at 50 Hz: longer means broken stamps, not a demo
+
 
 @dataclass
 class ImportConfig:
@@ -111,7 +113,11 @@ def import_streams(s: Streams, cfg: ImportConfig | None = None, background: np.n
     if s.kind != "demo" or not s.object:
         raise DextagError(f"{where}: expected a demo recording with an object, found kind={s.kind!r} object={s.object!r}")
     streams = _valid_streams(s, cfg, layout, where)
-    t_out = common_clock(max(st.t[0] for st in streams.values()), min(st.t[-1] for st in streams.values()), cfg.fps)
+    start, stop = max(st.t[0] for st in streams.values()), min(st.t[-1] for st in streams.values())
+    if (stop - start) * cfg.fps > MAX_FRAMES:
+        raise DextagError(f"{where}: expected streams overlapping for at most {MAX_FRAMES} frames, "
+                          f"found {stop - start:.4g} s at {cfg.fps:g} fps (check the stamps and clock offsets)")
+    t_out = common_clock(start, stop, cfg.fps)
     if len(t_out) < 2:
         raise DextagError(f"{where}: expected streams that overlap in time, found an overlap of {len(t_out)} frames")
     for st in streams.values():
