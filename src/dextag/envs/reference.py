@@ -58,20 +58,26 @@ class ReferenceSet:
                        else getattr(self, f.name)) for f in fields(self)}
         return ReferenceSet(**kw)
 
-    def frame(self, ref: Tensor, t: Tensor) -> dict[str, Tensor]:
+    def frame(self, ref: Tensor, t: Tensor, names: Sequence[str] | None = None) -> dict[str, Tensor]:
         """Frame `t` (N,) of references `ref` (N,); t is clamped to each reference's last frame.
 
-        Returns {field: (N, ...)} for FRAME_FIELDS (fingertip_dist only when present).
+        Returns {field: (N, ...)} for `names` (default FRAME_FIELDS; fingertip_dist only when present).
         """
         t = torch.minimum(t, self.lengths[ref] - 1).clamp_min(0)
-        return {name: getattr(self, name)[ref, t] for name in self.FRAME_FIELDS if getattr(self, name) is not None}
+        names = self.FRAME_FIELDS if names is None else names
+        return {name: getattr(self, name)[ref, t] for name in names if getattr(self, name) is not None}
 
-    def window(self, ref: Tensor, t: Tensor, offsets: Tensor) -> dict[str, Tensor]:
-        """Frames t + offsets (N,K) of references `ref` (N,), clamped to the last frame. {field: (N,K,...)}."""
+    POSE_FIELDS = ("joint_pos", "wrist_pos", "wrist_quat", "fingertip_local", "object_pos", "object_quat")
+
+    def window(self, ref: Tensor, t: Tensor, offsets: Tensor, names: Sequence[str] = POSE_FIELDS) -> dict[str, Tensor]:
+        """Frames t + offsets (N,K) of references `ref` (N,), clamped to the last frame. {field: (N,K,...)}.
+
+        `names`: the fields to gather (default: the poses and joints, not the 768-pixel maps).
+        """
         tt = t[:, None] + offsets[None, :].to(t)
         tt = torch.minimum(tt, (self.lengths[ref] - 1)[:, None]).clamp_min(0)
         r = ref[:, None].expand_as(tt)
-        return {name: getattr(self, name)[r, tt] for name in self.FRAME_FIELDS if getattr(self, name) is not None}
+        return {name: getattr(self, name)[r, tt] for name in names if getattr(self, name) is not None}
 
     @staticmethod
     def fingertip_world(wrist_pos: Tensor, wrist_quat: Tensor, fingertip_local: Tensor) -> Tensor:

@@ -301,8 +301,9 @@ class TrackingEnv(VecEnv):
             "fingertip_world": ReferenceSet.fingertip_world(wrist_pos, wrist_quat, tips_local),
             "object_pos": aug_lib.apply_points(aug, frames["object_pos"]),
             "object_quat": aug_lib.apply_quats(aug, frames["object_quat"]),
-            "tactile": frames["tactile"],
         }
+        if "tactile" in frames:
+            out["tactile"] = frames["tactile"]
         if "fingertip_dist" in frames:
             scale = aug.scale.reshape((-1,) + (1,) * (frames["fingertip_dist"].dim() - 1))
             out["fingertip_dist"] = frames["fingertip_dist"] * scale
@@ -366,8 +367,7 @@ class TrackingEnv(VecEnv):
         history = self.history.flatten(1)
         critic = [policy, future.flatten(1)]
         if "t_ref" in dict(self.spec["critic"]):
-            t_ref = self.refs.frame(self.ref_idx, torch.minimum(self.t + 1, self.refs.lengths[self.ref_idx] - 1))
-            critic.append(t_ref["tactile"])
+            critic.append(self.refs.frame(self.ref_idx, self.t + 1, names=("tactile",))["tactile"])
         critic.append(history)
         student = torch.cat([q, qd, s.wrist_pos, s.wrist_quat, self.last_action, history], dim=-1)
         student_future = torch.cat([tg["object_pos"][:, 1:] - s.wrist_pos[:, None], tg["object_quat"][:, 1:]], dim=-1)
