@@ -107,3 +107,11 @@ class ToyTrackingEnv(VecEnv):
 
     def reference_completion(self) -> torch.Tensor:
         return self._last_completion.clone()
+
+
+def make_env(cfg, mode: str, ids=None) -> ToyTrackingEnv:
+    """`TrainConfig.env_factory` for tests: `rl_toy_env:make_env` (with tests/rl on PYTHONPATH)."""
+    budget = cfg.resolved_budget()
+    num_refs = len(ids) if ids else 4
+    n = budget.num_envs if mode == "train" else num_refs
+    return ToyTrackingEnv(ToyConfig(num_envs=n, num_refs=num_refs, variant=cfg.variant, mode=mode, seed=cfg.seed))

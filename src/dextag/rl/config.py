@@ -53,6 +53,19 @@ class ModelConfig:
     obs_normalization: bool = True
 
 
+MODEL_PRESETS: dict[str, ModelConfig] = {
+    "paper": ModelConfig(),  # ~1.64 M actor parameters on the tracking env (paper: 1.9 M)
+    "small": ModelConfig(actor_hidden=(128, 128), critic_hidden=(128, 128), tactile_hidden=64, tactile_latent=16,
+                         tcn_channels=16, tcn_latent=32),  # wiring tests and smoke runs
+}
+
+
+def model_preset(name: str) -> ModelConfig:
+    if name not in MODEL_PRESETS:
+        raise DextagError(f"--model: expected one of {', '.join(MODEL_PRESETS)}, found {name!r}")
+    return dataclasses.replace(MODEL_PRESETS[name])
+
+
 @dataclass
 class TrainConfig:
     """One PPO teacher run. `task` names the object task (`pen`) or its short-horizon version (`pen-pickup`)."""

@@ -1,0 +1,54 @@
+"""`dextag train`: train a tactile-guided PPO teacher (see `dextag.rl.train`, budgets in `dextag.rl.budgets`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import tyro
+
+from dextag.errors import DextagError
+from dextag.rl.config import TrainConfig, model_preset
+from dextag.rl.train import resume, train
+
+
+@dataclass
+class TrainArgs:
+    """Train one teacher policy; `--resume RUN` continues RUN with its saved config (no other options)."""
+
+    refs: str = ""  # reference HDF5 (retargeted demos)
+    object: str = "pen"  # object task; `--task` overrides it
+    task: str | None = None  # pen | hammer | pen-pickup | hammer-pickup | cup | spoon | stick
+    variant: str = "full"  # full | prox_only | sim_only | geom_gated | no_tactile
+    seed: int = 0
+    split: str | None = None  # JSON {"train": [ids], "eval": [ids]}
+    budget: str = "cpu"  # smoke | cpu | gpu | paper | <env steps>
+    num_envs: int | None = None
+    device: str = "cpu"
+    model: str = "paper"  # network sizes: paper (~1.6 M actor parameters) | small (tests, smoke runs)
+    out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
+    resume: str | None = None  # RUN folder to continue
+    quiet: bool = False  # no progress bar
+    save_every_s: float = TrainConfig.save_every_s  # periodic checkpoint interval, wall-clock seconds
+    env_factory: str = TrainConfig.env_factory  # "module:function(cfg, mode, ids) -> VecEnv" (baselines, tests)
+
+
+def main(argv: list[str]) -> int:
+    args = tyro.cli(TrainArgs, args=argv)
+    if args.resume is not None:
+        given = [f.name for f in dataclasses.fields(TrainArgs)
+                 if f.name not in ("resume", "quiet") and getattr(args, f.name) != f.default]
+        if given:
+            raise DextagError(f"--resume {args.resume}: expected no other options (the run's config is reused), "
+                              f"found --{', --'.join(given)}")
+        run = resume(args.resume, progress=not args.quiet)
+    else:
+        if not args.refs:
+            raise DextagError("--refs: expected a reference HDF5 file (retargeted demos), found nothing")
+        cfg = TrainConfig(refs=args.refs, task=args.task or args.object, variant=args.variant, seed=args.seed,
+                          split=args.split, budget=args.budget, num_envs=args.num_envs, device=args.device,
+                          env_factory=args.env_factory, save_every_s=args.save_every_s,
+                          model=model_preset(args.model))
+        run = train(cfg, args.out, progress=not args.quiet)
+    print(f"run: {run}")
+    return 0
