@@ -123,3 +123,36 @@ def test_hammer_swings_raise_the_head_about_the_grip():
     head_drop = (cfg.lift_height + geom.rest_height) - tr.object_pos[func, 2].min()
     assert head_drop == pytest.approx(0.08 * np.sin(np.radians(10.0)), abs=1e-6)
     np.testing.assert_allclose(tr.object_pos[-1], [0.0, 0.0, 0.015], atol=1e-9)
+
+
+def test_cli_writes_a_valid_demo_file_and_png(tmp_path, capsys):
+    from dextag.cli import main
+    from dextag.data.store import open_dataset
+    from dextag.data.validate import validate_file
+    from dextag.traj.io import is_rule_based, traj_params
+
+    out = tmp_path / "hello.h5"
+    assert main(["traj", "pen", "--out", str(out), "--plan.text", "HI", "--plan.letter-height", "0.03"]) == 0
+    assert validate_file(str(out)) == []
+    assert (tmp_path / "hello.png").stat().st_size > 1000
+    ds = open_dataset(out)
+    demo = ds.load(ds.demo_ids[0])
+    assert is_rule_based(demo) and not demo.is_reference and demo.object == "pen"
+    assert traj_params(demo)["config"]["text"] == "HI"
+    assert demo.extras["pen_down"].any()
+    assert np.isfinite(demo.fingertip_pos).all() and np.isfinite(demo.wrist_pos).all()
+    # bad input: one line, exit 2, nothing written
+    bad = tmp_path / "bad.h5"
+    assert main(["traj", "pen", "--out", str(bad), "--plan.text", "HI?"]) == 2
+    assert "expected characters A-Z" in capsys.readouterr().err and not bad.exists()
+
+
+def test_pen_geometry_from_the_catalogue_pen():
+    from dextag.assets.objects import get_object
+    from dextag.traj.io import hammer_geometry, pen_geometry
+
+    g = pen_geometry(get_object("pen"))  # cylinder r 7 mm, half-length 70 mm along object x
+    assert g.pen_axis == (1.0, 0.0, 0.0) and g.tip_offset == pytest.approx(0.07) and g.radius == pytest.approx(0.007)
+    h = hammer_geometry(get_object("hammer"))  # head box at +x 0.125 m -> the handle points to -x
+    np.testing.assert_allclose(h.handle_axis, [-1, 0, 0])
+    np.testing.assert_allclose(h.grip_offset, [-0.06, 0, 0])

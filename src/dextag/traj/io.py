@@ -4,11 +4,13 @@ A rule-based trajectory has only object targets. The `Demo` contract requires th
 they are filled with NaN-free placeholders and the demo says so:
 - `source = "rule_based"`, `extras["hand_placeholder"] = [1]` (int8): consumers must not use the hand
   fields; the student (object-only interface) never reads them.
-- `wrist_pos` = `object_pos` (T,3), `wrist_quat` = identity, `fingertip_pos` = 0 (T,5,3),
-  `fingertip_quat` = identity; no tactile, no `hand_qpos`/`arm_qpos` (so `is_reference` is False).
+- `wrist_pos` = `object_pos` (T,3), `wrist_quat` = identity, `fingertip_pos` = the WUJI hand's
+  fingertips at mid-range joints (`PLACEHOLDER_FINGERTIPS`, wrist frame, constant), `fingertip_quat` =
+  identity; no tactile, no `hand_qpos`/`arm_qpos` (so `is_reference` is False).
 - `phase` uses `dextag.data.demo.PHASES` (the planner's "release" is stored as "place");
   `extras["pen_down"]` (T,) int8 marks frames with the marker tip on the table.
-The planner's resolved config is stored as JSON in `extras["traj_params"]` (a 0-d bytes array).
+The planner's resolved config is stored as UTF-8 JSON bytes in `extras["traj_params"]` (uint8 array;
+`traj_params(demo)` decodes it).
 """
 
 from __future__ import annotations
@@ -24,6 +26,10 @@ from dextag.traj.path import ObjectTrajectory
 from dextag.traj.pen import PenGeometry
 
 SOURCE = "rule_based"
+# m, palm frame: tip origins at mid-range joints (robot-facts.md §1.10 "mid"), thumb -> little
+PLACEHOLDER_FINGERTIPS = np.array([[0.05124, 0.02004, 0.11956], [0.07294, 0.01681, 0.14038],
+                                   [0.06806, 0.00750, 0.13996], [0.07156, -0.01389, 0.13416],
+                                   [0.07658, -0.02983, 0.12412]])
 
 
 def pen_geometry(spec: ObjectSpec) -> PenGeometry:
@@ -53,13 +59,17 @@ def to_demo(traj: ObjectTrajectory, demo_id: str, object_name: str) -> Demo:
     return Demo(
         demo_id=demo_id, object=object_name, fps=traj.fps, t=traj.t.astype(np.float64),
         wrist_pos=traj.object_pos.copy(), wrist_quat=np.tile(unit, (T, 1)),
-        fingertip_pos=np.zeros((T, 5, 3)), fingertip_quat=np.tile(unit, (T, 5, 1)),
+        fingertip_pos=np.tile(PLACEHOLDER_FINGERTIPS, (T, 1, 1)), fingertip_quat=np.tile(unit, (T, 5, 1)),
         tactile_raw=None, tactile=None,
         object_pos=traj.object_pos.astype(np.float64), object_quat=traj.object_quat.astype(np.float64),
         phase=phase[traj.phase], source=SOURCE,
         extras={"pen_down": traj.pen_down.astype(np.int8), "hand_placeholder": np.ones(1, np.int8),
-                "traj_params": np.array(json.dumps(traj.params, default=float).encode())},
+                "traj_params": np.frombuffer(json.dumps(traj.params, default=float).encode(), np.uint8).copy()},
     )
+
+
+def traj_params(demo: Demo) -> dict:
+    return json.loads(bytes(np.asarray(demo.extras["traj_params"], np.uint8)).decode())
 
 
 def is_rule_based(demo: Demo) -> bool:

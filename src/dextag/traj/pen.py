@@ -43,11 +43,12 @@ class PenWritingConfig:
     start_yaw: float = 0.0  # rad, direction of pen_axis while lying (world z rotation from +x)
     pickup_height: float = 0.10  # m, tip height after the pickup lift
     hold_time: float = 1.0  # s at rest before pickup and after placing
-    transfer_time: float = 1.5  # s for pickup, reorientation and place transfers
+    transfer_time: float = 1.5  # s, shortest pickup / reorientation / place transfer
+    transfer_speed: float = 0.1  # m/s mean speed of a transfer (longer transfers take longer)
     fps: float = DEMO_FPS
 
     def __post_init__(self):
-        for name in ("letter_height", "write_speed", "travel_speed", "fps", "transfer_time"):
+        for name in ("letter_height", "write_speed", "travel_speed", "fps", "transfer_time", "transfer_speed"):
             if getattr(self, name) <= 0:
                 raise DextagError(f"traj:pen:{name}: expected a positive number, found {getattr(self, name)}")
         if not 0 <= self.tilt_deg < 60:
@@ -93,11 +94,16 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
     def at(tip, q):
         return object_pos_from_tip(np.asarray(tip, np.float64), q, geom)
 
+    def transfer(start, end, phase):
+        dur = max(cfg.transfer_time, float(np.linalg.norm(end - start)) / cfg.transfer_speed)
+        return Segment(end, q_write if phase == "reorient" else q_rest, dur, phase)
+
     segs: list[Segment] = [Segment(rest_pos, q_rest, cfg.hold_time, "approach")]
     segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup"))
     strokes = text_tip_path(cfg)
     up = np.array([0.0, 0.0, cfg.lift_height])
-    segs.append(Segment(at(strokes[0][0] + [0, 0, cfg.pickup_height], q_write), q_write, cfg.transfer_time, "reorient"))
+    lifted = rest_pos + [0, 0, cfg.pickup_height]
+    segs.append(transfer(lifted, at(strokes[0][0] + [0, 0, cfg.pickup_height], q_write), "reorient"))
     segs.append(Segment(at(strokes[0][0] + up, q_write), q_write, cfg.transfer_time / 2, "reorient"))
     prev = strokes[0][0] + up
     for k, stroke in enumerate(strokes):
@@ -112,9 +118,9 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
             segs.append(Segment(at(b, q_write), q_write, dur, "functional", "linear", pen_down=True))
         segs.append(Segment(at(stroke[-1] + up, q_write), q_write, t_lift, "functional"))
         prev = stroke[-1] + up
-    segs.append(Segment(at(prev + [0, 0, cfg.pickup_height - cfg.lift_height], q_write), q_write,
-                        cfg.transfer_time / 2, "place"))
-    segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "place"))
+    raised = at(prev + [0, 0, cfg.pickup_height - cfg.lift_height], q_write)
+    segs.append(Segment(raised, q_write, cfg.transfer_time / 2, "place"))
+    segs.append(transfer(raised, lifted, "place"))
     segs.append(Segment(rest_pos, q_rest, cfg.transfer_time, "place"))
     segs.append(Segment(rest_pos, q_rest, cfg.hold_time, "release"))
     params = {"config": asdict(cfg), "geometry": asdict(geom)}
