@@ -94,3 +94,28 @@ def test_nan_actions_and_bad_input(make_env, hold_refs):
     assert torch.isfinite(rew).all() and all(torch.isfinite(v).all() for v in obs.values())
     with pytest.raises(DextagError, match="variant: expected one of"):
         make_env(hold_refs(), num_envs=2, variant="bogus")
+
+
+def test_augmented_reset_matches_the_augmented_reference(make_env, hold_refs):
+    """Training resets put the robot and object at the SE(2)+scale-transformed reference start pose."""
+    import math
+
+    from dextag.envs.augment import AugmentConfig
+
+    env = make_env(hold_refs(m=2, length=30), num_envs=6, seed=3,
+                   augment=AugmentConfig(yaw=math.pi / 6, shift=0.04, scale=(0.9, 1.1)))
+    s = env.backend.state()
+    tg = env._targets(env.refs.frame(env.ref_idx, env.t))
+    assert (env.aug.shift.abs() > 0.005).any() and (env.aug.yaw.abs() > 0.05).any()
+    # the object is placed exactly; the arm IK puts the wrist within a few mm of the shifted target
+    torch.testing.assert_close(s.object_pos, tg["object_pos"], atol=1e-5, rtol=0)
+    assert (s.wrist_pos - tg["wrist_pos"]).norm(dim=-1).max() < 0.005
+    # fingertips (hand joints unchanged, wrist-frame tips scaled by s <= 10 %) stay well inside the limits
+    assert (s.fingertip_pos - tg["fingertip_world"]).norm(dim=-1).max() < 0.03
+    # relative hand-object geometry: the object in the wrist frame is the reference's, scaled by s
+    from dextag.geometry import inverse_transform_points as inv
+
+    ref0 = env.refs.frame(env.ref_idx, env.t)
+    rel_ref = inv(ref0["wrist_pos"], ref0["wrist_quat"], ref0["object_pos"][:, None])[:, 0]
+    rel_tg = inv(tg["wrist_pos"], tg["wrist_quat"], tg["object_pos"][:, None])[:, 0]
+    torch.testing.assert_close(rel_tg, env.aug.scale[:, None] * rel_ref, atol=1e-5, rtol=1e-4)

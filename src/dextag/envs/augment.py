@@ -113,3 +113,21 @@ def apply_arm_joints(aug: Augmentation, arm_q: Tensor) -> Tensor:
     out = arm_q.clone()
     out[..., 0] = out[..., 0] + _expand(aug.yaw[:, None], arm_q[..., :1])[..., 0]
     return out
+
+
+def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 8) -> Tensor:
+    """Joint offset (n,7) rad that moves the palm by `wrist_shift` (n,3) m from arm joints `arm_q` (n,7).
+
+    The yaw is exact through joint1; the shift/scale part of an augmentation moves the reference wrist by
+    a few cm, which damped least-squares IK on the xArm7 chain (`dextag.retarget`) absorbs. The env adds
+    this offset to the arm reference joints of the whole episode (exact at the start frame, first-order
+    elsewhere). The palm orientation is held.
+    """
+    from dextag.retarget.ik import ArmIKConfig, solve_arm
+    from dextag.retarget.kinematics import ArmChain
+
+    chain = ArmChain.xarm7()
+    q0 = arm_q.double()
+    pos, rot, _, _ = chain.fk(q0)
+    q, _, _ = solve_arm(chain, pos + wrist_shift.double(), rot, q0, cfg=ArmIKConfig(iters=iters, reg=1e-6))
+    return (q - q0).to(arm_q.dtype)

@@ -70,6 +70,7 @@ class TrackingEnvConfig:
     rsi_max_start: float = 0.9  # training starts uniformly in the first 90 % of a reference
     augment: aug_lib.AugmentConfig = field(default_factory=aug_lib.AugmentConfig)
     augment_in_eval: bool = False
+    augment_arm_ik: bool = True  # re-solve the arm joints for the augmented start wrist (see augment.arm_joint_offset)
     rewards: R.RewardWeights = field(default_factory=R.RewardWeights)
     terminations: TERM.TerminationLimits = field(default_factory=TERM.TerminationLimits)
     table_force_step_offset: int = 0  # curriculum step at construction (resume)
@@ -163,6 +164,7 @@ class TrackingEnv(VecEnv):
         self.start = torch.zeros(n, dtype=torch.long, device=dev)
         self.t = torch.zeros(n, dtype=torch.long, device=dev)
         self.aug = aug_lib.identity(n, self.pivot, dev)
+        self.arm_offset = torch.zeros(n, N_ARM_JOINTS, device=dev)  # rad, arm IK for the augmented wrist
         self.last_action = torch.zeros(n, N_ACTIONS, device=dev)
         self.history = torch.zeros(n, CRITIC_HISTORY, HISTORY_STEP_DIM, device=dev)
         self.tactile_map = torch.zeros(n, TACTILE_PIXELS, device=dev)
@@ -250,7 +252,15 @@ class TrackingEnv(VecEnv):
         else:
             new = aug_lib.identity(len(ids), self.pivot, self.device)
         self.aug.assign(ids, new)
+        self.arm_offset[ids] = 0.0
         tg = self._targets(frame0, ids)
+        if use_aug and self.cfg.augment_arm_ik:
+            # the wrist moved by shift + scale: re-solve the arm so the start state matches the augmented pose
+            yaw_only = aug_lib.Augmentation(new.yaw, torch.zeros_like(new.shift), torch.ones_like(new.scale),
+                                            new.center, new.pivot)
+            shift = tg["wrist_pos"] - aug_lib.apply_points(yaw_only, frame0["wrist_pos"])
+            self.arm_offset[ids] = aug_lib.arm_joint_offset(tg["joint_pos"][:, ARM], shift)
+            tg = self._targets(frame0, ids)
         n_ids = len(ids)
         qpos = torch.zeros(self.num_envs, N_ACTIONS + 7, device=self.device)
         qpos[ids, ROBOT] = tg["joint_pos"]
@@ -293,7 +303,9 @@ class TrackingEnv(VecEnv):
         wrist_quat = aug_lib.apply_quats(aug, frames["wrist_quat"])
         tips_local = aug_lib.apply_local(aug, frames["fingertip_local"])
         joints = frames["joint_pos"].clone()
-        joints[..., ARM] = aug_lib.apply_arm_joints(aug, joints[..., ARM])
+        offset = self.arm_offset if ids is None else self.arm_offset[ids]
+        offset = offset.reshape(offset.shape[:1] + (1,) * (joints.dim() - 2) + offset.shape[1:])
+        joints[..., ARM] = aug_lib.apply_arm_joints(aug, joints[..., ARM]) + offset
         out = {
             "joint_pos": joints,
             "wrist_pos": wrist_pos,
