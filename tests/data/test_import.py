@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 
@@ -84,3 +86,23 @@ def test_bad_recording_messages(tmp_path, streams):
     path.write_text("\n".join(lines))
     with pytest.raises(DextagError, match=r"r.jsonl:line 4 .*stamp: expected a finite number"):
         import_recording(path)
+
+
+def test_controller_to_wrist_rotation_and_config_file(tmp_path):
+    from dextag.data.importers.wuji_glove import load_import_config
+
+    c2w = {"controller_to_wrist_pos": [0.05, -0.01, 0.03], "controller_to_wrist_quat": [0.9238795325112867, 0.0, 0.3826834323650898, 0.0]}
+    gen = GenConfig(duration=1.0, object_lost_bursts=0, controller_to_wrist_pos=tuple(c2w["controller_to_wrist_pos"]),
+                    controller_to_wrist_quat=tuple(c2w["controller_to_wrist_quat"]))
+    s = generate_streams(4, gen)
+    cfg_path = tmp_path / "cfg.json"
+    cfg_path.write_text(json.dumps(c2w))
+    demo = import_recording(write_recording(tmp_path / "r.jsonl", s), load_import_config(str(cfg_path)))[0]
+    grid = np.linspace(0, 1.0, 2001)
+    truth = _true_motion(grid, np.random.default_rng(np.random.default_rng(4).integers(2**31)))
+    want = np.stack([np.interp(demo.t, grid, truth["wrist_pos"][:, k]) for k in range(3)], -1)
+    assert np.abs(demo.wrist_pos - want).max() < 2e-3
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"max_gapp": 1}))
+    with pytest.raises(DextagError, match="max_gapp"):
+        load_import_config(str(bad))

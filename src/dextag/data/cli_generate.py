@@ -4,8 +4,11 @@ recordings (and one no-object calibration recording) in the real recording forma
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 from pathlib import Path
 
+from dextag.utils.atomic import write_text_atomic
 from dextag.data.recording_gen import GenConfig, generate_calibration_streams, generate_streams, write_recording
 
 
@@ -25,4 +28,5 @@ def main(argv: list[str]) -> int:
         path = write_recording(out / f"rec{seed:04d}.{args.format}", generate_streams(seed, cfg), args.format)
         print(path)
     print(write_recording(out / f"calib{args.seed:04d}.{args.format}", generate_calibration_streams(args.seed), args.format))
+    write_text_atomic(out / "generate.json", json.dumps({**vars(args), "config": dataclasses.asdict(cfg)}, indent=1))
     return 0

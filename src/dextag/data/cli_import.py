@@ -12,10 +12,12 @@ import importlib
 import json
 import sys
 
+from tqdm import tqdm
+
 from dextag.data.calibrate import background as make_background
 from dextag.data.calibrate import calibration_maps, load_background
 from dextag.data.catalogue import load_catalogue
-from dextag.data.importers.wuji_glove import ImportConfig, import_recording
+from dextag.data.importers.wuji_glove import import_recording, load_import_config
 from dextag.data.layout import load_layout
 from dextag.data.store import append_demos, write_dataset
 from dextag.errors import DextagError
@@ -25,31 +27,17 @@ IMPORT_FORMATS: dict[str, str] = {"oakink2": "dextag.data.importers.oakink2:impo
 GLOVE_FORMATS = ("auto", "jsonl", "mcap")
 
 
-def load_config(path: str | None, fps: float | None) -> ImportConfig:
-    """ImportConfig from a JSON file of its fields (unknown keys rejected) and the --fps override."""
-    doc = {}
-    if path:
-        try:
-            doc = json.loads(open(path).read())
-        except (OSError, json.JSONDecodeError) as err:
-            raise DextagError(f"{path}: expected an import config JSON object, found {err}") from None
-        names = {f.name for f in dataclasses.fields(ImportConfig)}
-        if not isinstance(doc, dict) or set(doc) - names:
-            raise DextagError(f"{path}: expected keys among {', '.join(sorted(names))}, found {sorted(doc) if isinstance(doc, dict) else doc!r}")
-    cfg = ImportConfig(**{**doc, **({"fps": fps} if fps else {})})
-    cfg.check()
-    return cfg
-
-
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="dextag data import", description=__doc__)
-    parser.add_argument("--format", default="auto", help=f"one of {', '.join(GLOVE_FORMATS + tuple(IMPORT_FORMATS))}")
-    known, rest = parser.parse_known_args(argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--format", default="auto")
+    known, rest = pre.parse_known_args(argv)
     if known.format in IMPORT_FORMATS:
         module, func = IMPORT_FORMATS[known.format].split(":")
         return int(getattr(importlib.import_module(module), func)(rest) or 0)
     if known.format not in GLOVE_FORMATS:
         raise DextagError(f"dextag data import: expected --format in {', '.join(GLOVE_FORMATS + tuple(IMPORT_FORMATS))}, found {known.format!r}")
+    parser = argparse.ArgumentParser(prog="dextag data import", description=__doc__)
+    parser.add_argument("--format", default="auto", help=f"one of {', '.join(GLOVE_FORMATS + tuple(IMPORT_FORMATS))}")
     parser.add_argument("recordings", nargs="+", help=".jsonl / .mcap glove recordings")
     parser.add_argument("--out", required=True, help="HDF5 dataset to write")
     parser.add_argument("--append", action="store_true", help="add to an existing dataset")
@@ -60,12 +48,13 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--catalogue", default=None, help="object catalogue JSON (default: builtin objects)")
     parser.add_argument("--seed", type=int, default=0, help="unused (import is deterministic); accepted for uniformity")
     args = parser.parse_args(argv)
-    cfg, layout = load_config(args.config, args.fps), load_layout()
+    cfg, layout = load_import_config(args.config, fps=args.fps), load_layout()
     bg = load_background(args.background) if args.background else None
     if args.calibration:
         bg = make_background(calibration_maps(args.calibration), layout.valid)
     report: list[str] = []
-    demos = [d for rec in args.recordings for d in import_recording(rec, cfg, bg, args.format, layout, report)]
+    demos = [d for rec in tqdm(args.recordings, desc="import", unit="rec", disable=len(args.recordings) < 4)
+             for d in import_recording(rec, cfg, bg, args.format, layout, report)]
     catalogue = load_catalogue(args.catalogue) if args.catalogue else None
     if args.append:
         append_demos(args.out, demos, catalogue=catalogue, background=bg)

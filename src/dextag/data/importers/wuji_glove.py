@@ -9,6 +9,8 @@ or raise (`"error"`). Nothing is filled silently.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -171,3 +173,25 @@ def import_recording(path: str | Path, cfg: ImportConfig | None = None, backgrou
     """Read a `.jsonl` / `.mcap` glove recording and resample it into demos."""
     streams = read_recording(path, fmt)
     return import_streams(streams, cfg, background, layout, where=str(path), report=report)
+
+
+def load_import_config(path: str | None, fps: float | None = None) -> ImportConfig:
+    """ImportConfig from a JSON file of its fields (unknown keys rejected), then the `fps` override."""
+    doc = {}
+    if path:
+        try:
+            doc = json.loads(Path(path).read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise DextagError(f"{path}: expected an import config JSON object, found {err}") from None
+        names = {f.name for f in dataclasses.fields(ImportConfig)}
+        if not isinstance(doc, dict) or set(doc) - names:
+            found = sorted(set(doc) - names) if isinstance(doc, dict) else type(doc).__name__
+            raise DextagError(f"{path}: expected keys among {', '.join(sorted(names))}, found {found}")
+    try:
+        cfg = ImportConfig(**{**doc, **({"fps": fps} if fps else {})})
+        cfg.check()
+        tuple(map(float, cfg.controller_to_wrist_pos)), tuple(map(float, cfg.controller_to_wrist_quat))
+        {str(k): float(v) for k, v in cfg.clock_offsets.items()}
+    except (TypeError, ValueError, AttributeError) as err:
+        raise DextagError(f"{path}: expected ImportConfig field values of the right types, found {err}") from None
+    return cfg
