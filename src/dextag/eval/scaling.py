@@ -1,0 +1,349 @@
+"""`dextag experiment scaling`: multi-trajectory fitting on OakInk2, dextag vs the ManipTrans-style baseline.
+
+Paper §"Scaling Multi-Trajectory Fitting on OakInk2": for each object and each n in {1, 5, 10, all},
+partition the object's trajectories into groups of n, train one policy per group, evaluate each policy
+**only on its own group** (deterministic rollouts from frame 0), and report mean Trajectory Completion
+over trajectories, the relative change Δ from n = 1 to n = all, the trajectory-weighted average over
+objects, and aggregate training hours.
+
+Pipeline (each step is a dextag command):
+    dextag data import --format oakink2 --root OAKINK2 --out oak.h5 --categories cup,spoon,stick
+    dextag retarget oak.h5 --out oak_refs.h5                 # fills hand_qpos / arm_qpos
+    dextag experiment scaling --refs oak_refs.h5 --objects cup,spoon,stick --n 1,5,10,all \
+        --method dextag,maniptrans --budget cpu
+
+Methods (same env, physics and references): `dextag` = the retargeter's training pipeline with the
+tactile input and rewards removed (`variant no_tactile`; OakInk2 has no glove signal), env factory
+`dextag.rl.env_factory:make_env`; `maniptrans` = `dextag.envs.maniptrans` (its rewards, contact reward,
+termination tightening, no tactile). Groups: the object's references in a seeded shuffled order cut
+into consecutive chunks of n (the last chunk may be smaller); identical groups (n >= count) are
+trained once. Every group's result is saved as it finishes (`<out>/groups/*.json`), so a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import random
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from dextag.errors import DextagError
+from dextag.utils.atomic import write_text_atomic
+
+METHODS: dict[str, dict[str, str]] = {
+    "dextag": {"variant": "no_tactile", "env_factory": "dextag.rl.env_factory:make_env", "label": "dextag (ours)"},
+    "maniptrans": {"variant": "no_tactile", "env_factory": "dextag.envs.maniptrans:make_env",
+                   "label": "ManipTrans-style"},
+}
+PAPER_TABLE = {  # Table "Scaling on OakInk2" (completion %, n = 1, 5, 10, all), for the note
+    "maniptrans": {"cup": (67.8, 65.6, 58.4, 25.1), "spoon": (55.2, 51.0, 47.6, 40.4), "stick": (17.2, 7.1, 2.8, 3.1),
+                   "avg": (58.5, 54.9, 49.7, 30.0)},
+    "dextag": {"cup": (80.7, 78.3, 76.0, 70.1), "spoon": (58.1, 63.3, 61.7, 67.1), "stick": (43.3, 43.7, 39.6, 46.7),
+               "avg": (67.5, 68.9, 66.8, 67.2)},
+}
+
+
+@dataclass
+class ScalingConfig:
+    """Options of the scaling experiment."""
+
+    refs: Path
+    """Retargeted OakInk2 references (HDF5 with hand_qpos and arm_qpos)."""
+    objects: str = "cup,spoon,stick"
+    """Comma-separated objects (the demos' `object` names)."""
+    n: str = "1,5,10,all"
+    """Comma-separated group sizes; `all` = one group of every trajectory of the object."""
+    method: str = "dextag"
+    """Comma-separated methods: dextag, maniptrans."""
+    budget: str = "cpu"
+    """Training budget per policy (`dextag.rl.budgets`: smoke|cpu|gpu|paper|<env steps>)."""
+    num_envs: int | None = None
+    """Override the budget's env count."""
+    model: str = "paper"
+    """Model size preset (`dextag.rl.config.MODEL_PRESETS`)."""
+    max_per_object: int | None = None
+    """Use at most this many trajectories per object (CPU-budget runs)."""
+    seed: int = 0
+    out: Path = Path("results/scaling")
+    """Report, CSV, JSON and per-group results."""
+    runs: Path = Path("runs/scaling")
+    """Training runs (checkpoints)."""
+    device: str = "cpu"
+
+    def list(self, name: str) -> list[str]:
+        return [item.strip() for item in str(getattr(self, name)).split(",") if item.strip()]
+
+
+@dataclass
+class GroupResult:
+    """One trained policy: its group and the completion of each of its trajectories."""
+
+    method: str
+    object: str
+    ids: list[str]
+    completion: dict[str, float]  # id -> [0, 1]
+    train_hours: float
+    run: str
+
+
+# --- pure parts: partition, aggregation, table ---------------------------------------------------------
+
+def parse_sizes(spec: list[str]) -> list[int | str]:
+    sizes: list[int | str] = []
+    for item in spec:
+        if item == "all":
+            sizes.append("all")
+            continue
+        try:
+            value = int(item)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise DextagError(f"--n: expected positive integers or 'all', found {item!r}")
+        sizes.append(value)
+    return sizes
+
+
+def partition(ids: list[str], n: int | str, seed: int) -> list[list[str]]:
+    """The ids in a seeded shuffled order, cut into consecutive groups of n (the last may be smaller)."""
+    order = sorted(ids)
+    random.Random(seed).shuffle(order)
+    size = len(order) if n == "all" else int(n)
+    return [order[i:i + size] for i in range(0, len(order), size)]
+
+
+def group_key(method: str, obj: str, ids: list[str]) -> str:
+    digest = hashlib.sha1(",".join(sorted(ids)).encode()).hexdigest()[:10]
+    return f"{method}__{obj}__{len(ids)}__{digest}"
+
+
+def mean_completion(groups: list[GroupResult]) -> float:
+    """Mean over trajectories (each scored by its own group's policy)."""
+    values = [c for g in groups for c in g.completion.values()]
+    return sum(values) / len(values) if values else float("nan")
+
+
+def weighted_average(per_object: dict[str, float], counts: dict[str, int]) -> float:
+    """Trajectory-weighted average: sum_o N_o c_o / sum_o N_o over objects with a value."""
+    pairs = [(counts[o], c) for o, c in per_object.items() if not math.isnan(c)]
+    total = sum(n for n, _ in pairs)
+    return sum(n * c for n, c in pairs) / total if total else float("nan")
+
+
+def relative_change(first: float, last: float) -> float:
+    """Δ = (last - first) / first (a fraction; the table prints %)."""
+    return (last - first) / first if first else float("nan")
+
+
+def build_table(results: list[GroupResult], methods: list[str], objects: list[str], sizes: list[int | str],
+                counts: dict[str, int], groups_of: Callable[[str, int | str], list[list[str]]]) -> list[dict]:
+    """Rows {method, object ('avg' for the weighted average), values per n (fraction), delta, hours per n}."""
+    by_key = {group_key(r.method, r.object, r.ids): r for r in results}
+    rows = []
+    for method in methods:
+        cells: dict[str, dict[str, float]] = {o: {} for o in objects}
+        hours: dict[str, float] = {}
+        for n in sizes:
+            h = 0.0
+            for obj in objects:
+                groups = [by_key.get(group_key(method, obj, ids)) for ids in groups_of(obj, n)]
+                done = [g for g in groups if g is not None]
+                cells[obj][str(n)] = mean_completion(done) if len(done) == len(groups) else float("nan")
+                h += sum(g.train_hours for g in done)
+            hours[str(n)] = h
+        for obj in objects:
+            rows.append({"method": method, "object": obj, "values": cells[obj], "count": counts[obj],
+                         "delta": _delta(cells[obj], sizes)})
+        avg = {str(n): weighted_average({o: cells[o][str(n)] for o in objects}, counts) for n in sizes}
+        rows.append({"method": method, "object": "avg", "values": avg, "count": sum(counts[o] for o in objects),
+                     "delta": _delta(avg, sizes), "hours": hours})
+    return rows
+
+
+def _delta(values: dict[str, float], sizes: list[int | str]) -> float:
+    return relative_change(values[str(sizes[0])], values[str(sizes[-1])]) if len(sizes) > 1 else float("nan")
+
+
+def _pct(x: float) -> str:
+    return "—" if math.isnan(x) else f"{100 * x:.1f}"
+
+
+def format_table(rows: list[dict], sizes: list[int | str]) -> str:
+    """Markdown in the paper's layout: completion (%) per object and n, Δ from the first to the last n."""
+    head = "| method | object | trajectories | " + " | ".join(f"n={n}" for n in sizes) + " | Δ |"
+    lines = [head, "|" + "---|" * (len(sizes) + 4)]
+    for r in rows:
+        label = METHODS.get(r["method"], {}).get("label", r["method"])
+        obj = "*avg. (traj.-weighted)*" if r["object"] == "avg" else r["object"]
+        delta = "—" if math.isnan(r["delta"]) else f"{100 * r['delta']:+.1f}%"
+        lines.append(f"| {label} | {obj} | {r['count']} | " + " | ".join(_pct(r["values"][str(n)]) for n in sizes)
+                     + f" | {delta} |")
+    lines += ["", "Aggregate training hours (all groups of all objects, this machine):", "",
+              "| method | " + " | ".join(f"n={n}" for n in sizes) + " |", "|" + "---|" * (len(sizes) + 1)]
+    for r in rows:
+        if r["object"] == "avg":
+            label = METHODS.get(r["method"], {}).get("label", r["method"])
+            lines.append(f"| {label} | " + " | ".join(f"{r['hours'][str(n)]:.3f}" for n in sizes) + " |")
+    return "\n".join(lines)
+
+
+def table_csv(rows: list[dict], sizes: list[int | str]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["method", "object", "trajectories", *[f"n={n}" for n in sizes], "delta", "hours_by_n"])
+    for r in rows:
+        w.writerow([r["method"], r["object"], r["count"], *[f"{r['values'][str(n)]:.4f}" for n in sizes],
+                    f"{r['delta']:.4f}", json.dumps(r.get("hours", {}))])
+    return buf.getvalue()
+
+
+def trend_note(rows: list[dict], sizes: list[int | str]) -> str:
+    """Compare the measured averages' trend in n with the paper's (dextag flat, the baseline falls)."""
+    out = ["Paper (L40S, full OakInk2 counts): dextag avg 67.5 / 68.9 / 66.8 / 67.2 (Δ −0.4 %), "
+           "ManipTrans (WUJI) avg 58.5 / 54.9 / 49.7 / 30.0 (Δ −48.7 %): dextag flat in n, the baseline falls."]
+    avgs = {r["method"]: r for r in rows if r["object"] == "avg"}
+    for method, r in avgs.items():
+        if math.isnan(r["delta"]):
+            out.append(f"Measured {method}: incomplete (missing groups), no Δ.")
+            continue
+        trend = "flat (|Δ| < 10 %)" if abs(r["delta"]) < 0.10 else ("falls" if r["delta"] < 0 else "rises")
+        out.append(f"Measured {method}: avg " + " / ".join(_pct(r["values"][str(n)]) for n in sizes)
+                   + f", Δ {100 * r['delta']:+.1f}% -> {trend}.")
+    return "\n".join(out)
+
+
+# --- training and evaluation of one group --------------------------------------------------------------
+
+def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path):
+    """The `dextag.rl.train.TrainConfig` of one group's policy."""
+    from dextag.rl.config import TrainConfig, model_preset
+
+    spec = METHODS[method]
+    return TrainConfig(refs=str(cfg.refs), task=obj, variant=spec["variant"], seed=cfg.seed, split=str(split),
+                       budget=cfg.budget, num_envs=cfg.num_envs, device=cfg.device,
+                       env_factory=spec["env_factory"], model=model_preset(cfg.model))
+
+
+def evaluate_group(run: Path, ids: list[str], env_factory: str) -> dict[str, float]:
+    """Deterministic rollouts of every reference of the group from frame 0 -> {id: completion}."""
+    import torch
+
+    from dextag.rl.config import load_config
+    from dextag.rl.checkpoint import CONFIG_FILE
+    from dextag.rl.train import load_policy, resolve_factory
+
+    train_cfg = load_config(run / CONFIG_FILE)
+    env = resolve_factory(env_factory)(train_cfg, "eval", ids)
+    policy, _ = load_policy(run, env, device=train_cfg.device)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(int(env.max_episode_length) + 1):
+            obs, _, _, _ = env.step(policy(obs))
+            if bool((env.episodes_finished >= 1).all()):
+                break
+    comp = env.reference_completion().tolist()
+    close = getattr(env, "close", None)
+    if close:
+        close()
+    return {ref_id: float(c) for ref_id, c in zip(env.refs.ids, comp)}
+
+
+def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> GroupResult:
+    """Train (or resume) one group's policy, evaluate it on its group, save the result JSON."""
+    from dextag.rl.checkpoint import CONFIG_FILE
+    from dextag.rl.train import resume, train
+
+    key = group_key(method, obj, ids)
+    result_path = cfg.out / "groups" / f"{key}.json"
+    if result_path.exists():
+        return GroupResult(**json.loads(result_path.read_text()))
+    run = cfg.runs / key
+    split = run.parent / f"{key}.split.json"
+    write_text_atomic(split, json.dumps({"train": ids, "eval": ids}))
+    tcfg = train_config(cfg, method, obj, split)
+    start = time.perf_counter()
+    if (run / CONFIG_FILE).exists():
+        resume(run, progress=sys.stderr.isatty())
+    else:
+        train(tcfg, run, progress=sys.stderr.isatty())
+    hours = (time.perf_counter() - start) / 3600.0
+    completion = evaluate_group(run, ids, tcfg.env_factory)
+    result = GroupResult(method=method, object=obj, ids=list(ids), completion=completion, train_hours=hours,
+                         run=str(run))
+    write_text_atomic(result_path, json.dumps(dataclasses.asdict(result), indent=1))
+    return result
+
+
+# --- the experiment ------------------------------------------------------------------------------------
+
+def reference_ids(refs: Path, objects: list[str], max_per_object: int | None) -> dict[str, list[str]]:
+    """Retargeted reference ids per object, in dataset order."""
+    from dextag.data.store import open_dataset
+
+    ds = open_dataset(refs)
+    out: dict[str, list[str]] = {o: [] for o in objects}
+    for demo_id in ds.demo_ids:
+        d = ds.load(demo_id)
+        if d.object in out and d.is_reference:
+            out[d.object].append(demo_id)
+    for obj, ids in out.items():
+        if not ids:
+            raise DextagError(f"{refs}: expected retargeted references of {obj} (run `dextag retarget`), found none")
+        if max_per_object is not None:
+            out[obj] = ids[:max_per_object]
+    return out
+
+
+def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_group) -> str:
+    """Every (method, object, n, group); then the report. Returns the markdown report."""
+    methods = cfg.list("method")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise DextagError(f"--method: expected one or more of {', '.join(METHODS)}, found {', '.join(unknown) or 'none'}")
+    sizes = parse_sizes(cfg.list("n"))
+    objects = cfg.list("objects")
+    ids = reference_ids(cfg.refs, objects, cfg.max_per_object)
+    counts = {o: len(v) for o, v in ids.items()}
+    groups_of = lambda obj, n: partition(ids[obj], n, cfg.seed)  # noqa: E731
+    jobs, seen = [], set()
+    for method in methods:
+        for n in sizes:
+            for obj in objects:
+                for group in groups_of(obj, n):
+                    key = group_key(method, obj, group)
+                    if key not in seen:
+                        seen.add(key)
+                        jobs.append((method, obj, group))
+    from tqdm import tqdm
+
+    results = [runner(cfg, m, o, g) for m, o, g in tqdm(jobs, desc="scaling groups", file=sys.stderr)]
+    rows = build_table(results, methods, objects, sizes, counts, groups_of)
+    report = "\n\n".join([
+        "# Scaling multi-trajectory fitting (OakInk2 format)",
+        f"References: `{cfg.refs}`; objects {', '.join(f'{o} ({counts[o]})' for o in objects)}; "
+        f"budget `{cfg.budget}` per policy; model `{cfg.model}`; seed {cfg.seed}; {len(jobs)} policies trained.",
+        "Trajectory Completion (%) with n references per policy, each policy evaluated only on its own group.",
+        format_table(rows, sizes), trend_note(rows, sizes)])
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(cfg.out / "scaling.md", report + "\n")
+    write_text_atomic(cfg.out / "scaling.csv", table_csv(rows, sizes))
+    write_text_atomic(cfg.out / "scaling.json", json.dumps({"config": {k: str(v) for k, v in
+                                                                       dataclasses.asdict(cfg).items()},
+                                                            "rows": rows}, indent=1))
+    return report
+
+
+def main(argv: list[str]) -> int:
+    import tyro
+
+    cfg = tyro.cli(ScalingConfig, args=argv, prog="dextag experiment scaling")
+    print(run_experiment(cfg))
+    return 0
