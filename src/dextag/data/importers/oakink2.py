@@ -426,7 +426,11 @@ def _mesh_entry(path: Path, scale: float, prim: Primitive) -> dict:
     """Catalogue entry for a mesh object; the mesh goes through dextag's mesh pipeline (hulls + SDF, cached)."""
     from dextag.assets.objects import load_mesh_object
 
-    spec = load_mesh_object(str(path))
+    try:
+        spec = load_mesh_object(str(path))
+    except ImportError as err:
+        raise DextagError(f"{path}: expected dextag's mesh pipeline (dextag.assets.mesh) for --objects mesh, found "
+                          f"it unavailable ({err.name}); use --objects builtin") from None
     return {"kind": "mesh", "path": str(path.resolve()), "scale": scale, "category": prim.category,
             "oakink2_obj_id": prim.obj_id, "mass": float(spec.mass), "n_parts": len(spec.parts)}
 
