@@ -6,6 +6,7 @@ no rewards). Steps are control steps summed over worlds. The last output line is
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -29,6 +30,7 @@ class Args:
     substeps: int = 4
     refs: str | None = None  # reference HDF5; default: references holding the scene's home pose (200 frames)
     seed: int = 0
+    near_reference: float = 0.0  # > 0: actions = reference action + this * N(0,1) (few resets) instead of uniform
     no_record: bool = False  # do not append to BENCHMARKS.md
 
 
@@ -87,7 +89,11 @@ def main(argv: list[str]) -> int:
     def env_steps(n):
         resets = 0
         for _ in range(n):
-            _, _, done, _ = env.step(torch.rand(args.envs, 27, generator=g) * 2 - 1)
+            if args.near_reference > 0:
+                a = env.reference_action() + args.near_reference * torch.randn(args.envs, 27, generator=g)
+            else:
+                a = torch.rand(args.envs, 27, generator=g) * 2 - 1
+            _, _, done, _ = env.step(a)
             resets += int(done.sum())
         return resets
 
@@ -106,7 +112,8 @@ def main(argv: list[str]) -> int:
     record("env", {
         "backend": args.backend, "object": args.object, "variant": args.variant, "envs": args.envs,
         "substeps": args.substeps, "steps": args.steps, "tactile_points": points,
-        "resets_per_step": round(resets / args.steps, 1),
+        "actions": f"reference + {args.near_reference} N(0,1)" if args.near_reference > 0 else "uniform [-1, 1]",
+        "resets_per_step": round(resets / args.steps, 1), "load_avg_1min": round(os.getloadavg()[0], 2),
         "env_steps_per_s": round(env_sps, 1), "physics_steps_per_s": round(phys_sps, 1),
         "env_over_physics": round(env_sps / phys_sps, 3),
     }, append=not args.no_record)
