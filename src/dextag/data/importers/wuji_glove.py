@@ -26,6 +26,7 @@ from dextag.data.recording import STREAMS, Streams, read_recording
 from dextag.data.timesync import Bracket, bracket, common_clock, filled, interp_linear, interp_nearest, interp_slerp, runs, sort_unique
 from dextag.errors import DextagError
 
+TACTILE_RATE = (1.0, 120.0)  # Hz, the glove's frame-rate range
 MAX_FRAMES = 2_000_000  # ~11 h at 50 Hz: longer means broken stamps, not a demo
 
 
@@ -115,6 +116,10 @@ def import_streams(s: Streams, cfg: ImportConfig | None = None, background: np.n
     if s.kind != "demo" or not s.object:
         raise DextagError(f"{where}: expected a demo recording with an object, found kind={s.kind!r} object={s.object!r}")
     streams = _valid_streams(s, cfg, layout, where)
+    rate = 1.0 / float(np.median(np.diff(streams["tactile"].t)))
+    if not TACTILE_RATE[0] * 0.9 <= rate <= TACTILE_RATE[1] * 1.1:
+        report.append(f"{where}/tactile: expected a glove rate of {TACTILE_RATE[0]:g}-{TACTILE_RATE[1]:g} Hz, "
+                      f"found {rate:.1f} Hz (imported anyway)")
     start, stop = max(st.t[0] for st in streams.values()), min(st.t[-1] for st in streams.values())
     if (stop - start) * cfg.fps > MAX_FRAMES:
         raise DextagError(f"{where}: expected streams overlapping for at most {MAX_FRAMES} frames, "
