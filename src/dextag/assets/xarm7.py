@@ -31,6 +31,7 @@ class ArmConfig:
     adapter_length: float = 0.05  # m, flange face -> palm origin along flange z
     adapter_yaw: float = 0.0  # rad, palm about flange z
     adapter_radius: float = 0.0305  # m, docking part half-width
+    gravity_compensation: bool = True  # the xArm controller compensates the arm's own weight (not the payload)
 
 
 def adapter_transform(cfg: ArmConfig) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
@@ -62,6 +63,7 @@ def add_arm(spec: mujoco.MjSpec, parent, cfg: ArmConfig = ArmConfig(), pos=(0, 0
         body.add_joint(name=joint, type=mujoco.mjtJoint.mjJNT_HINGE, axis=C.JOINT_AXIS, range=C.JOINT_RANGE[joint],
                        damping=C.JOINT_DAMPING[joint], frictionloss=C.JOINT_FRICTIONLOSS, armature=C.JOINT_ARMATURE)
         _add_capsules(body, name)
+        body.gravcomp = 1.0 if cfg.gravity_compensation else 0.0
     body.add_site(name=C.FLANGE_SITE, size=(0.004, 0, 0), group=4)
     adapter = body.add_body(name=ADAPTER_BODY)
     adapter.explicitinertial = True
