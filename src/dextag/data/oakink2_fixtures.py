@@ -272,3 +272,26 @@ def write_malicious_pickle(path: str | Path, marker: str | Path) -> None:
 
 __all__ = ["write_fixture", "write_malicious_pickle", "FixtureSequence", "SYNTHETIC_SKELETON", "FIXTURE_OBJECTS",
            "object_mesh"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m dextag.data.oakink2_fixtures OUT [--cup N --spoon N --stick N --seconds S --seed K]`."""
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m dextag.data.oakink2_fixtures",
+                                     description="Write a SYNTHETIC OakInk2-format tree (tests, CPU experiments).")
+    parser.add_argument("out", type=Path)
+    for category, default in (("cup", 4), ("spoon", 4), ("stick", 2)):
+        parser.add_argument(f"--{category}", type=int, default=default, help=f"sequences of {category}")
+    parser.add_argument("--seconds", type=float, default=2.5, help="length of each right-hand primitive, s")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    counts = {c: n for c, n in (("cup", args.cup), ("spoon", args.spoon), ("stick", args.stick)) if n > 0}
+    truth = write_fixture(args.out, per_category=counts, seconds=args.seconds, seed=args.seed)
+    print(f"{args.out}: {len(truth)} synthetic OakInk2-format sequences {counts}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
