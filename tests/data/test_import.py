@@ -106,3 +106,11 @@ def test_controller_to_wrist_rotation_and_config_file(tmp_path):
     bad.write_text(json.dumps({"max_gapp": 1}))
     with pytest.raises(DextagError, match="max_gapp"):
         load_import_config(str(bad))
+
+
+def test_writer_rejects_malformed_streams(tmp_path):
+    s = generate_streams(0, GenConfig(duration=0.5))
+    s.fingertip_conf = s.fingertip_conf[:, :4]
+    with pytest.raises(DextagError, match="fingertip_conf: expected a numeric array of shape"):
+        write_recording(tmp_path / "r.jsonl", s)
+    assert not (tmp_path / "r.jsonl").exists()

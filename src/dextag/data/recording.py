@@ -71,6 +71,41 @@ class Streams:
     extras: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)  # name -> (device, t, values)
 
 
+STREAM_FIELDS = {  # stream -> (time field, [(field, trailing shape)])
+    "tactile": ("tactile_t", [("tactile", (TACTILE_ROWS, TACTILE_COLS))]),
+    "fingertips": ("fingertip_t", [("fingertip_pos", (N_FINGERS, 3)), ("fingertip_quat", (N_FINGERS, 4)),
+                                   ("fingertip_conf", (N_FINGERS,))]),
+    "tracker": ("tracker_t", [("tracker_pos", (3,)), ("tracker_quat", (4,))]),
+    "object": ("object_t", [("object_pos", (3,)), ("object_quat", (4,)), ("object_conf", ()), ("object_lost", ())]),
+}
+
+
+def check_streams(s: Streams, where: str = "<streams>") -> None:
+    """Raise `DextagError` (one line) unless every stream array has the documented shape and length."""
+    def fail(field_: str, expected: str, found: object) -> None:
+        raise DextagError(f"{where}:{field_}: expected {expected}, found {found}")
+
+    if not isinstance(s.demo_id, str) or not s.demo_id:
+        fail("demo_id", "a non-empty string", repr(s.demo_id))
+    if s.kind not in ("demo", "calibration"):
+        fail("kind", "'demo' or 'calibration'", repr(s.kind))
+    if not isinstance(s.devices, dict) or not all(isinstance(s.devices.get(k), str) for k in STREAMS):
+        fail("devices", f"a device name for each of {', '.join(STREAMS)}", repr(s.devices))
+    for stream, (t_name, fields) in STREAM_FIELDS.items():
+        t = getattr(s, t_name)
+        if not isinstance(t, np.ndarray) or t.ndim != 1 or t.dtype.kind not in "iuf":
+            fail(t_name, "a (n,) numeric array of seconds", getattr(t, "shape", type(t).__name__))
+        for name, trailing in fields:
+            arr = getattr(s, name)
+            if not isinstance(arr, np.ndarray) or arr.shape != (len(t), *trailing) or arr.dtype.kind not in "biuf":
+                fail(name, f"a numeric array of shape ({len(t)}{''.join(f',{d}' for d in trailing)})",
+                     getattr(arr, "shape", type(arr).__name__))
+    for name, value in s.extras.items():
+        if not (isinstance(value, tuple) and len(value) == 3 and isinstance(value[0], str)
+                and np.ndim(value[1]) == 1 and np.shape(value[2])[:1] == np.shape(value[1])):
+            fail(f"extras/{name}", "(device, t (n,), values (n,…))", type(value).__name__)
+
+
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 

@@ -17,7 +17,7 @@ from dextag import geometry
 from dextag.data.fixtures import REST_FINGERTIPS
 from dextag.data.layout import GloveLayout, load_layout
 from dextag.data.recording import (DEFAULT_DEVICES, EXTRAS_PREFIX, FORMATS, HEADER_TOPIC, SCHEMA, SCHEMA_VERSION,
-                                   TOPICS, Streams, encode_tactile, wxyz_to_xyzw)
+                                   TOPICS, Streams, check_streams, encode_tactile, wxyz_to_xyzw)
 from dextag.errors import DextagError
 from dextag.utils.atomic import atomic_path
 
@@ -82,6 +82,7 @@ def write_recording(path: str | Path, streams: Streams, fmt: str = "jsonl") -> P
     """Write `streams` as a glove recording in `fmt` ('jsonl' | 'mcap'), atomically."""
     if fmt not in FORMATS:
         raise DextagError(f"{path}: expected a recording format in {', '.join(FORMATS)}, found {fmt!r}")
+    check_streams(streams, str(path))
     messages = recording_messages(streams)
     with atomic_path(path) as tmp:
         (_write_mcap if fmt == "mcap" else _write_jsonl)(tmp, messages)

@@ -22,7 +22,7 @@ from dextag.constants import DEMO_FPS
 from dextag.data.calibrate import correct
 from dextag.data.demo import PHASES, Demo
 from dextag.data.layout import GloveLayout, load_layout
-from dextag.data.recording import STREAMS, Streams, read_recording
+from dextag.data.recording import Streams, check_streams, read_recording
 from dextag.data.timesync import Bracket, bracket, common_clock, filled, interp_linear, interp_nearest, interp_slerp, runs, sort_unique
 from dextag.errors import DextagError
 
@@ -112,6 +112,7 @@ def import_streams(s: Streams, cfg: ImportConfig | None = None, background: np.n
     """Resample one recording's streams into demos (one per gap-free segment). See module docstring."""
     cfg, layout = cfg or ImportConfig(), layout or load_layout()
     cfg.check()
+    check_streams(s, where)
     report = report if report is not None else []
     if s.kind != "demo" or not s.object:
         raise DextagError(f"{where}: expected a demo recording with an object, found kind={s.kind!r} object={s.object!r}")
