@@ -119,3 +119,42 @@ def test_augmented_reset_matches_the_augmented_reference(make_env, hold_refs):
     rel_ref = inv(ref0["wrist_pos"], ref0["wrist_quat"], ref0["object_pos"][:, None])[:, 0]
     rel_tg = inv(tg["wrist_pos"], tg["wrist_quat"], tg["object_pos"][:, None])[:, 0]
     torch.testing.assert_close(rel_tg, env.aug.scale[:, None] * rel_ref, atol=1e-5, rtol=1e-4)
+
+
+def test_eval_mode_is_deterministic_from_frame_zero(make_env, hold_refs):
+    refs = hold_refs(m=3, length=12)
+    runs = []
+    for _ in range(2):
+        env = make_env(refs, num_envs=5, mode="eval", seed=11)
+        assert env.ref_idx.tolist() == [0, 1, 2, 0, 1] and (env.start == 0).all()
+        assert (env.aug.yaw == 0).all() and (env.aug.scale == 1).all()
+        g = torch.Generator().manual_seed(0)
+        rews = [env.step(env.reference_action() + 0.01 * torch.randn(5, 27, generator=g))[1] for _ in range(4)]
+        runs.append(torch.stack(rews))
+    torch.testing.assert_close(runs[0], runs[1], rtol=0, atol=0)
+
+
+def test_observation_terms_are_relative_to_the_current_state(make_env, hold_refs):
+    from dextag.envs.obs import REF_FRAME_TERMS, STATE_TERMS
+
+    env = make_env(hold_refs(m=1, length=30), num_envs=2, mode="eval")
+    obs = env.get_observations()
+    ref_now = obs["policy"][:, :56]
+    offs, cols = 0, {}
+    for name, d in REF_FRAME_TERMS:
+        cols[name] = ref_now[:, offs:offs + d]
+        offs += d
+    # the reference holds the current pose: relative positions ~0, relative rotations ~identity
+    assert cols["ref_wrist_pos_rel"].abs().max() < 1e-5
+    assert cols["ref_object_pos_rel"].abs().max() < 1e-5
+    torch.testing.assert_close(cols["ref_wrist_quat_rel"], torch.tensor([[1.0, 0, 0, 0]]).expand(2, 4),
+                               atol=1e-5, rtol=0)
+    torch.testing.assert_close(cols["ref_joint_pos"], env.state.qpos[:, :27], atol=1e-5, rtol=0)
+    # t_sim is the last 768 columns of policy; the critic's history is 8 x 81, oldest first
+    torch.testing.assert_close(obs["policy"][:, -768:], env.tactile_map)
+    a1 = env.reference_action()
+    env.step(a1)
+    hist = env.get_observations()["critic"][:, -648:].reshape(2, 8, 81)
+    torch.testing.assert_close(hist[:, -1, 54:], a1)  # newest step carries the action just taken
+    torch.testing.assert_close(hist[:, -1, :27], env.state.qpos[:, :27])
+    assert sum(d for _, d in STATE_TERMS) == 127
