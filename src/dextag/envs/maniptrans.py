@@ -179,12 +179,19 @@ class ManipTransEnv(TrackingEnv):
 
 
 def make_env(cfg, mode: str, ids: list[str] | None):
-    """`dextag.rl.train` env factory (`env_factory = "dextag.envs.maniptrans:make_env"`) for the baseline."""
+    """`dextag.rl.train` env factory (`env_factory = "dextag.envs.maniptrans:make_env"`) for the baseline:
+    the same references, env count and action mode as `dextag.rl.env_factory.make_env`, ManipTrans' env."""
     from dextag.envs.reference import ReferenceSet
+    from dextag.errors import DextagError
 
     refs = ReferenceSet.from_file(cfg.refs, ids=ids, device=cfg.device)
-    budget = cfg.resolved_budget()
-    num_envs = budget.num_envs if mode == "train" else refs.num_refs
+    if refs.object != cfg.object:
+        raise DextagError(f"{cfg.refs}: expected references of object {cfg.object!r}, found {refs.object!r}")
+    if cfg.pickup_only:
+        from dextag.rl.env_factory import pickup_lengths
+
+        refs.lengths = pickup_lengths(cfg.refs, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
+    num_envs = cfg.resolved_budget().num_envs if mode == "train" else refs.num_refs
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, mode=mode, seed=cfg.seed, device=cfg.device,
-                                print_spec=False)
+                                print_spec=False, action_mode=getattr(cfg, "action_mode", "absolute"))
     return ManipTransEnv(env_cfg, refs)
