@@ -66,7 +66,7 @@ def posture(name: str) -> Tensor:
 
 
 # --- hand-object geometry -------------------------------------------------------------------------
-def _capsule_samples(hand: HumanHand, k: int = 7) -> tuple[Tensor, Tensor, Tensor]:
+def _capsule_samples(hand: HumanHand, k: int = 5) -> tuple[Tensor, Tensor, Tensor]:
     """Axis samples of every capsule in its body frame: body (C*k,), pos (C*k,3), radius (C*k,)."""
     t = torch.linspace(0, 1, k, dtype=torch.float64)
     p = hand.prims
@@ -142,8 +142,8 @@ def _sdf_and_normal(obj: ObjectGeom, pts_obj: Tensor) -> tuple[Tensor, Tensor]:
 
 
 def contact_ik(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, q: Tensor, obj_pos: Tensor, obj_rot: Tensor,
-               targets: Tensor, contact: Tensor, iters: int = 8, margin: float = 0.0005, pen_weight: float = 3.0,
-               reg: float = 1e-6, damping: float = 1e-4) -> tuple[Tensor, Tensor]:
+               targets: Tensor, contact: Tensor, iters: int = 8, margin: float = 0.0005, pen_weight: float = 10.0,
+               reg: float = 1e-6, damping: float = 1e-4, pad_allow: float = 0.002) -> tuple[Tensor, Tensor]:
     """Pads of `contact` fingers (N,5 bool) to `targets` (N,5,3), every other hand sample pushed out of the object.
 
     All in the palm frame; object pose obj_pos (N,3), obj_rot (N,3,3). Returns q (N,20), pad residual (N,5).
@@ -154,13 +154,12 @@ def contact_ik(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, q: Tensor, 
     body = geom.cap_body
     finger = finger_of_body(body)
     link = (body - 1) % 4  # 0..3
-    joint_mask = torch.zeros(len(body), 20, dtype=q.dtype)
-    for s_idx in range(len(body)):
-        f, k = int(finger[s_idx]), int(link[s_idx])
-        joint_mask[s_idx, 4 * f:4 * f + k + 1] = 1.0
+    joint_idx = 4 * finger[:, None] + torch.arange(4)[None]  # (S,4) the finger's joints
+    joint_mask = (torch.arange(4)[None] <= link[:, None]).to(q.dtype)  # (S,4) joints before the sample's body
     is_pad = link == 3
     eye = torch.eye(20, dtype=q.dtype)
     wc = contact.to(q.dtype)  # (N,5)
+    n_s = len(body)
     for _ in range(iters):
         fk = hand.pad_chain.fk(q)
         jf = hand.pad_chain.tip_jacobian(fk)  # (N,5,3,4)
@@ -174,12 +173,14 @@ def contact_ik(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, q: Tensor, 
         d, nrm = _sdf_and_normal(obj, (pts - obj_pos[:, None]) @ obj_rot)
         gap = d - geom.cap_r
         nrm = nrm @ obj_rot.transpose(1, 2)  # to the palm frame
-        skip = is_pad[None] & contact[:, finger.clamp_min(0)]
-        active = ((gap < margin) & ~skip).to(q.dtype)  # (N,S)
-        axes = lr[..., :, 1]  # (N,20,3)
-        jp = torch.cross(axes[:, None].expand(n, len(body), 20, 3), pts[:, :, None] - lp[:, None], dim=-1)
-        rows = (jp * nrm[:, :, None]).sum(-1) * joint_mask * active[..., None]  # (N,S,20)
-        ep = (margin - gap) * active
+        held_pad = is_pad[None] & contact[:, finger.clamp_min(0)]
+        floor = torch.where(held_pad, -pad_allow, margin)  # held pads may press in up to pad_allow
+        active = (gap < floor).to(q.dtype)  # (N,S)
+        axes = lr[..., :, 1][:, joint_idx]  # (N,S,4,3)
+        jp = torch.linalg.cross(axes, pts[:, :, None] - lp[:, joint_idx], dim=-1)
+        rows4 = (jp * nrm[:, :, None]).sum(-1) * joint_mask * active[..., None]  # (N,S,4)
+        rows = torch.zeros(n, n_s, 20, dtype=q.dtype).scatter_(2, joint_idx.expand(n, n_s, 4), rows4)
+        ep = (floor - gap) * active
         jt2 = jt.reshape(n, 15, 20)
         h = jt2.transpose(1, 2) @ jt2 + pen_weight * rows.transpose(1, 2) @ rows + (reg + damping) * eye
         g = (jt2.transpose(1, 2) @ et.reshape(n, 15, 1) + pen_weight * rows.transpose(1, 2) @ ep[..., None]
@@ -284,3 +285,39 @@ def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, templ
     score = res_c.amax(1) + 10.0 * (pen - max_penetration).clamp_min(0.0)
     k = int(score.argmin())
     return Grasp(template, q[k], obj_pos[k], rots[k], res_c[k], float(pen[k]), targets[k])
+
+
+def release_penetrating(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, q: Tensor, obj_pos: Tensor,
+                        obj_rot: Tensor, limit: float = 0.0025, steps: int = 10) -> Tensor:
+    """Open (toward the `open` posture) every finger that is deeper than `limit` in the object, just enough.
+
+    The last resort after `contact_ik`: a finger at its joint limits cannot dodge the object, so it lets go.
+    q (N,20), object pose in the palm frame. Returns the new q (N,20).
+    """
+    n = q.shape[0]
+    eye = torch.eye(3, dtype=q.dtype).expand(n, 3, 3)
+    zero = torch.zeros(n, 3, dtype=q.dtype)
+    fingers = finger_of_body(geom.cap_body)
+    q = q.clone()
+    q_open = posture("open").to(q.dtype)
+    cap_gap, _ = hand_object_gaps(hand, geom, obj, q, zero, eye, obj_pos, obj_rot)
+    for f in range(5):
+        bad = cap_gap[:, fingers == f].amin(1) < -limit
+        if not bad.any():
+            continue
+        js = slice(4 * f, 4 * f + 4)
+        idx = bad.nonzero().squeeze(1)
+        q_bad = q[idx]
+        done = torch.zeros(len(idx), dtype=torch.bool)
+        for k in range(1, steps + 1):
+            alpha = k / steps
+            trial = q_bad.clone()
+            trial[:, js] = (1 - alpha) * q[idx, js] + alpha * q_open[js]
+            g, _ = hand_object_gaps(hand, geom, obj, trial, zero[idx], eye[idx], obj_pos[idx], obj_rot[idx])
+            ok = (g[:, fingers == f].amin(1) >= -limit) & ~done
+            q_bad[ok] = trial[ok]
+            done |= ok
+            if done.all():
+                break
+        q[idx] = q_bad
+    return q

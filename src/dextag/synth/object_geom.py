@@ -64,19 +64,22 @@ class ObjectGeom:
         local = ((points - obj_pos[:, None]) @ obj_rot)  # R^T (p - t), row-vector form
         return self.sdf(local)
 
-    def surface_samples(self, n: int = 2000, seed: int = 0) -> Tensor:
-        """Approximate surface points (n,3) in the object frame (rejection on |sdf| < 1 mm in the bounding box)."""
+    def surface_samples(self, n: int = 1000, seed: int = 0) -> Tensor:
+        """Approximate surface points (n,3) in the object frame: random box points projected on the surface."""
         g = torch.Generator().manual_seed(seed)
         lo, hi = self.bounds()
-        pts = lo + (hi - lo) * torch.rand(40 * n, 3, generator=g, dtype=torch.float64)
-        d = self.sdf(pts)
-        # project onto the surface along the numerical gradient
+        pts = lo + (hi - lo) * torch.rand(4 * n, 3, generator=g, dtype=torch.float64)
         pts = pts.requires_grad_(True)
         d = self.sdf(pts)
         (grad,) = torch.autograd.grad(d.sum(), pts)
         pts = (pts - d[:, None] * grad).detach()
         keep = self.sdf(pts).abs() < 1e-3
         return pts[keep][:n]
+
+    def cached_samples(self) -> Tensor:
+        if not hasattr(self, "_samples"):
+            self._samples = self.surface_samples()
+        return self._samples
 
     def bounds(self) -> tuple[Tensor, Tensor]:
         """Axis-aligned box (object frame) that contains every part, with a 5 mm margin."""

@@ -1,0 +1,420 @@
+"""Phase scripting of one demonstration: approach -> pickup -> in-hand reorientation -> functional -> place.
+
+Produces the *true* motion at `fps`: wrist pose (world), the 20 human joint angles, the object pose (world),
+the phase label and which fingers are meant to hold the object. Rules:
+- the object rests on the table (its rest pose, SE(2) sampled) until the hand has closed on it, and again
+  after it is put down; in between it moves rigidly with the palm (object-in-palm pose interpolated
+  between the pickup and the functional grasp during reorientation);
+- held fingers follow contact targets fixed in the object frame (interpolated between the two grasps),
+  every other part of the hand is pushed out of the object by `grasp.contact_ik` (penetration <= squeeze).
+World frame: z up, table top z = 0; the demonstrator stands at -x (where the robot base is) and reaches +x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from dextag.geometry import axis_angle_to_quat, mat_to_quat, quat_to_mat
+from dextag.synth.grasp import (Grasp, GraspTemplate, HandGeometry, _project_to_offset, _rot_between, contact_ik,
+                                hand_object_gaps, release_penetrating,
+                                posture, synthesize_grasp)
+from dextag.synth.human_hand import HumanHand
+from dextag.synth.object_geom import ObjectGeom
+
+Tensor = torch.Tensor
+F64 = torch.float64
+PHASE_ID = {"approach": 1, "pickup": 2, "reorient": 3, "functional": 4, "place": 5}
+
+
+@dataclass(frozen=True)
+class ObjectPlan:
+    """Per-object choice of grasps and functional motion."""
+
+    pickup: GraspTemplate
+    functional: GraspTemplate
+    functional_axis_palm: tuple[float, float, float]  # handle axis direction in the palm, functional grasp
+    functional_roll: float  # rad about that axis
+    motion: str  # "write" | "swing" | "stir" | "scoop" | "pour"
+
+
+PLANS: dict[str, ObjectPlan] = {
+    "pen": ObjectPlan(
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.5, 0.0, 0.0)),
+        GraspTemplate("tripod", "tripod", (0, 1, 2)), (0.55, -0.14, 0.82), 0.0, "write"),
+    "hammer": ObjectPlan(
+        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
+        GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
+                      handle_s=-0.75), (0.0, 0.955, 0.296), 0.0, "swing"),
+    "stick": ObjectPlan(
+        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
+        GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
+                      handle_s=-0.5), (0.0, 0.955, 0.296), 0.0, "stir"),
+    "spoon": ObjectPlan(
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.5, 0.0, 0.0), handle_s=-0.3),
+        GraspTemplate("tripod", "tripod", (0, 1, 2), handle_s=-0.5), (0.55, -0.14, 0.82), 0.0, "scoop"),
+    "cup": ObjectPlan(
+        GraspTemplate("side", "power", (0, 1, 2, 3, 4), palm_contact=True),
+        GraspTemplate("side", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.005)),
+        (0.0, 1.0, 0.0), 0.0, "pour"),
+}
+
+
+@dataclass
+class TrueMotion:
+    """The noise-free demonstration at `fps`. World frame; q are the human hand's joints."""
+
+    fps: float
+    t: np.ndarray  # (T,)
+    wrist_pos: np.ndarray  # (T,3)
+    wrist_rot: np.ndarray  # (T,3,3)
+    q: np.ndarray  # (T,20)
+    object_pos: np.ndarray  # (T,3)
+    object_rot: np.ndarray  # (T,3,3)
+    phase: np.ndarray  # (T,) int8, data.demo.PHASES index
+    held: np.ndarray  # (T,5) bool: fingers meant to hold the object
+    attached: np.ndarray  # (T,) bool: the object moves with the hand
+    grasps: list[Grasp] = field(default_factory=list)
+
+
+def min_jerk(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u ** 3 * (10 - 15 * u + 6 * u * u)
+
+
+def _rot(axis_angle) -> Tensor:
+    return quat_to_mat(axis_angle_to_quat(torch.as_tensor(axis_angle, dtype=F64)))
+
+
+def _slerp_rot(a: Tensor, b: Tensor, u: np.ndarray) -> Tensor:
+    """Rotation matrices interpolated from a (3,3) to b (3,3) at fractions u (T,) -> (T,3,3)."""
+    from dextag.geometry import quat_slerp
+
+    qa, qb = mat_to_quat(a), mat_to_quat(b)
+    uu = torch.as_tensor(u, dtype=F64)
+    return quat_to_mat(quat_slerp(qa.expand(len(u), 4), qb.expand(len(u), 4), uu))
+
+
+def _palm_down_rot(handle_dir: Tensor, reach: Tensor) -> Tensor:
+    """Palm facing down (x = -z), handle across the palm (palm y = ±handle_dir), fingers along +reach."""
+    x = torch.tensor([0.0, 0.0, -1.0], dtype=F64)
+    y = handle_dir / handle_dir.norm()
+    z = torch.linalg.cross(x, y)
+    if z @ reach < 0:
+        y, z = -y, -z
+    return torch.stack([x, y, z], 1)
+
+
+def _interp_on_handle(obj: ObjectGeom, p1: Tensor, p2: Tensor, u: np.ndarray) -> Tensor:
+    """Points (5,3) -> (5,3) in the object frame interpolated in the handle's cylindrical coordinates (T,5,3):
+    along-axis and radius linearly, the angle about the axis along the shorter arc (stays on the surface)."""
+    a, c = obj.handle_axis, obj.handle_center
+    e1 = torch.linalg.cross(a, torch.tensor([0.0, 0.0, 1.0], dtype=F64))
+    if e1.norm() < 1e-6:
+        e1 = torch.linalg.cross(a, torch.tensor([1.0, 0.0, 0.0], dtype=F64))
+    e1 = e1 / e1.norm()
+    e2 = torch.linalg.cross(a, e1)
+
+    def cyl(p):
+        d = p - c
+        return d @ a, torch.atan2(d @ e2, d @ e1), (d - (d @ a)[:, None] * a).norm(dim=-1)
+
+    s1, th1, r1 = cyl(p1)
+    s2, th2, r2 = cyl(p2)
+    dth = torch.remainder(th2 - th1 + np.pi, 2 * np.pi) - np.pi
+    uu = torch.as_tensor(u, dtype=F64)[:, None]
+    s, th, r = s1 + uu * (s2 - s1), th1 + uu * dth, r1 + uu * (r2 - r1)
+    return c + s[..., None] * a + r[..., None] * (torch.cos(th)[..., None] * e1 + torch.sin(th)[..., None] * e2)
+
+
+class DemoScripter:
+    """Builds a `TrueMotion` for one demo of `obj` with `hand`; all randomness from `rng`."""
+
+    def __init__(self, hand: HumanHand, obj: ObjectGeom, fps: float, rng: np.random.Generator):
+        self.hand, self.obj, self.fps, self.rng = hand, obj, fps, rng
+        self.geom = HandGeometry.of(hand)
+        self.plan = PLANS[obj.name]
+        self.samples = obj.cached_samples()
+
+    # --- helpers ---------------------------------------------------------------------------------
+    def _frames(self, duration: float) -> int:
+        return max(int(round(duration * self.fps)), 2)
+
+    def _rest_pose(self, xy: np.ndarray, yaw: float) -> tuple[Tensor, Tensor]:
+        quat = self.obj.rest_quat(yaw)
+        z = self.obj.rest_height(quat, self.samples) + 0.0005
+        return torch.tensor([xy[0], xy[1], z], dtype=F64), quat_to_mat(quat)
+
+    def _grasp(self, template: GraspTemplate, rot_palm: Tensor) -> Grasp:
+        return synthesize_grasp(self.hand, self.geom, self.obj, template, rot_palm, self.rng, n_candidates=10)
+
+    def _preshape(self, g: Grasp, opening: float = 0.018) -> Tensor:
+        """Joints with the held pads backed off `opening` m from their targets (for closing and releasing)."""
+        held = torch.zeros(1, 5, dtype=torch.bool)
+        held[0, list(g.template.contact_fingers)] = True
+        pad = self.hand.pad_chain.fk(g.q[None]).tip_pos[0]
+        center = g.obj_pos + g.obj_rot @ self.obj.handle_center
+        away = pad - center
+        away = away / away.norm(dim=-1, keepdim=True)
+        q_open = posture("open")
+        q0 = 0.5 * (g.q + q_open)
+        q, _ = contact_ik(self.hand, self.geom, self.obj, q0[None], g.obj_pos[None], g.obj_rot[None],
+                          (pad + opening * away)[None], held, iters=6)
+        return q[0]
+
+    # --- the script ------------------------------------------------------------------------------
+    def build(self) -> TrueMotion:
+        rng, obj, plan = self.rng, self.obj, self.plan
+        reach = torch.tensor([1.0, 0.0, 0.0], dtype=F64)
+        xy = np.array([rng.uniform(-0.06, 0.06), rng.uniform(-0.08, 0.08)])
+        # long objects lie roughly across the reach direction, the hammer head to the thumb side
+        yaw = float(rng.uniform(np.pi / 2 - 0.5, np.pi / 2 + 0.5))
+        if obj.upright:
+            yaw = float(rng.uniform(-np.pi, np.pi))
+        o_pos0, o_rot0 = self._rest_pose(xy, yaw)
+
+        # pickup grasp: palm down over the handle (side grasp for an upright cup)
+        handle_w = o_rot0 @ obj.handle_axis
+        if obj.upright:
+            to_obj = torch.tensor([1.0, 0.0, 0.0], dtype=F64)
+            w_rot_nom = torch.stack([to_obj, torch.tensor([0.0, 0.0, 1.0], dtype=F64),
+                                     torch.linalg.cross(to_obj, torch.tensor([0.0, 0.0, 1.0], dtype=F64))], 1)
+        else:
+            w_rot_nom = _palm_down_rot(handle_w, reach)
+        w_rot_nom = _rot(rng.normal(0, 0.08, 3)) @ w_rot_nom
+        g1 = self._grasp(plan.pickup, w_rot_nom.T @ o_rot0)
+        w_rot_g1 = o_rot0 @ g1.obj_rot.T
+        w_pos_g1 = o_pos0 - w_rot_g1 @ g1.obj_pos
+
+        # functional grasp: the handle along the plan's palm direction
+        axis_f = torch.tensor(plan.functional_axis_palm, dtype=F64)
+        r_f = _rot(axis_f / axis_f.norm() * (plan.functional_roll + rng.normal(0, 0.1))) @ _rot_between(
+            obj.handle_axis, axis_f / axis_f.norm())
+        g2 = self._grasp(plan.functional, r_f)
+
+        T = {k: self._frames(v) for k, v in dict(
+            approach=rng.uniform(1.2, 2.0), close=rng.uniform(0.5, 0.8), lift=rng.uniform(0.6, 1.0),
+            reorient=rng.uniform(1.5, 2.8), functional=rng.uniform(2.5, 6.0), place=rng.uniform(1.3, 2.2),
+            release=rng.uniform(0.4, 0.7), retreat=rng.uniform(0.3, 0.6)).items()}
+        seg_wp, seg_wr, seg_q, seg_op, seg_or, seg_ph, seg_att, seg_held = [], [], [], [], [], [], [], []
+        none = np.zeros(5, bool)
+
+        def add(wp, wr, q, op, orr, phase, attached, held):
+            n = len(wp)
+            seg_wp.append(np.asarray(wp))
+            seg_wr.append(np.asarray(wr))
+            seg_q.append(np.asarray(q))
+            seg_op.append(np.asarray(op))
+            seg_or.append(np.asarray(orr))
+            seg_ph.append(np.full(n, PHASE_ID[phase], np.int8))
+            seg_att.append(np.full(n, attached))
+            seg_held.append(np.tile(held, (n, 1)))
+
+        held1 = np.isin(np.arange(5), plan.pickup.contact_fingers)
+        held2 = np.isin(np.arange(5), plan.functional.contact_fingers)
+        q_open = posture("open") + torch.as_tensor(rng.normal(0, 0.04, 20))
+        q_pre1 = self._preshape(g1)
+
+        # 1. approach: from a start pose 25-35 cm back and up, to 6 cm above the grasp, then down
+        n = T["approach"]
+        u = min_jerk(np.linspace(0, 1, n))
+        start = w_pos_g1 + torch.tensor([-rng.uniform(0.15, 0.25), rng.uniform(-0.1, 0.1), rng.uniform(0.15, 0.25)],
+                                        dtype=F64)
+        above = w_pos_g1 - 0.06 * w_rot_g1[:, 0]  # backed off along the palm normal
+        w_rot_start = _rot(rng.normal(0, 0.25, 3)) @ w_rot_g1
+        k = int(0.65 * n)
+        path = np.concatenate([
+            start.numpy() + min_jerk(np.linspace(0, 1, k))[:, None] * (above - start).numpy(),
+            above.numpy() + min_jerk(np.linspace(0, 1, n - k))[:, None] * (w_pos_g1 - above).numpy()])
+        wr = _slerp_rot(w_rot_start, w_rot_g1, np.clip(u / 0.7, 0, 1)).numpy()
+        qs = q_open.numpy() + u[:, None] * (q_pre1 - q_open).numpy()
+        add(path, wr, qs, np.tile(o_pos0, (n, 1)), np.tile(o_rot0, (n, 1, 1)), "approach", False, none)
+
+        # 2. pickup: close the fingers, then lift with the object
+        n = T["close"]
+        u = min_jerk(np.linspace(0, 1, n))
+        add(np.tile(w_pos_g1, (n, 1)), np.tile(w_rot_g1, (n, 1, 1)), q_pre1.numpy() + u[:, None] * (g1.q - q_pre1).numpy(),
+            np.tile(o_pos0, (n, 1)), np.tile(o_rot0, (n, 1, 1)), "pickup", False, held1 & (u[-1] > 0))
+        n = T["lift"]
+        u = min_jerk(np.linspace(0, 1, n))
+        lift = rng.uniform(0.10, 0.16)
+        w_pos_lift = w_pos_g1 + torch.tensor([0.0, 0.0, lift], dtype=F64)
+        wp = w_pos_g1.numpy() + u[:, None] * (w_pos_lift - w_pos_g1).numpy()
+        add(wp, np.tile(w_rot_g1, (n, 1, 1)), np.tile(g1.q, (n, 1)), None, None, "pickup", True, held1)
+
+        # 4. functional motion (planned before the reorientation, which has to end where it starts)
+        f_wp, f_wr, f_op, f_or = self._functional(g2, T["functional"], w_pos_lift)
+        # 3. reorientation: object-in-palm from g1 to g2, the wrist from the lift pose to the functional start
+        n = T["reorient"]
+        u = min_jerk(np.linspace(0, 1, n))
+        wp = w_pos_lift.numpy() + u[:, None] * (f_wp[0] - w_pos_lift.numpy())
+        wp[:, 2] += 0.03 * np.sin(np.pi * u)
+        wr = _slerp_rot(w_rot_g1, torch.as_tensor(f_wr[0]), u).numpy()
+        rel_p = g1.obj_pos.numpy() + u[:, None] * (g2.obj_pos - g1.obj_pos).numpy()
+        rel_r = _slerp_rot(g1.obj_rot, g2.obj_rot, u)
+        q_lin = g1.q.numpy() + u[:, None] * (g2.q - g1.q).numpy()
+        both = held1 & held2
+        tgt1 = ((g1.targets - g1.obj_pos) @ g1.obj_rot)  # pad targets in the object frame
+        tgt2 = ((g2.targets - g2.obj_pos) @ g2.obj_rot)
+        tgt_obj = _interp_on_handle(obj, tgt1, tgt2, u)
+        tgt_obj = _project_to_offset(obj, tgt_obj, self.hand.pad_radius - plan.functional.squeeze, iters=6)
+        tgt_palm = torch.as_tensor(rel_p)[:, None] + tgt_obj @ rel_r.transpose(1, 2)
+        held_t = torch.zeros(n, 5, dtype=torch.bool)
+        held_t[:, torch.as_tensor(both)] = True
+        q_re, _ = contact_ik(self.hand, self.geom, obj, torch.as_tensor(q_lin), torch.as_tensor(rel_p), rel_r, tgt_palm,
+                             held_t, iters=8)
+        op = wp + np.einsum("tij,tj->ti", wr, rel_p)
+        orr = wr @ rel_r.numpy()
+        add(wp, wr, q_re.numpy(), op, orr, "reorient", True, both)
+        add(f_wp, f_wr, np.tile(g2.q, (len(f_wp), 1)), f_op, f_or, "functional", True, held2)
+
+        # 5. place: carry the object to a rest pose, put it down, open the hand, retreat
+        n = T["place"]
+        u = min_jerk(np.linspace(0, 1, n))
+        xy_end = xy + rng.normal(0, 0.03, 2)
+        place_rot = self._place_rot(g2, yaw + rng.normal(0, 0.3))
+        o_pos_end, o_rot_end = self._rest_pose(xy_end, 0.0)
+        o_rot_end = place_rot
+        o_pos_end = torch.tensor([xy_end[0], xy_end[1], self.obj.rest_height(mat_to_quat(place_rot), self.samples)
+                                  + 0.0005], dtype=F64)
+        op = f_op[-1] + u[:, None] * (o_pos_end.numpy() - f_op[-1])
+        op[:, 2] += 0.05 * np.sin(np.pi * u)
+        orr = _slerp_rot(torch.as_tensor(f_or[-1]), o_rot_end, u).numpy()
+        wr = orr @ g2.obj_rot.numpy().T
+        wp = op - np.einsum("tij,j->ti", wr, g2.obj_pos.numpy())
+        add(wp, wr, np.tile(g2.q, (n, 1)), op, orr, "place", True, held2)
+        n = T["release"]
+        u = min_jerk(np.linspace(0, 1, n))
+        q_pre2 = self._preshape(g2)
+        add(np.tile(wp[-1], (n, 1)), np.tile(wr[-1], (n, 1, 1)), g2.q.numpy() + u[:, None] * (q_pre2 - g2.q).numpy(),
+            np.tile(op[-1], (n, 1)), np.tile(orr[-1], (n, 1, 1)), "place", False, none)
+        n = T["retreat"]
+        u = min_jerk(np.linspace(0, 1, n))
+        back = wp[-1] - 0.06 * wr[-1][:, 0] + np.array([0, 0, 0.04])
+        add(wp[-1] + u[:, None] * (back - wp[-1]), np.tile(wr[-1], (n, 1, 1)), np.tile(q_pre2, (n, 1)),
+            np.tile(op[-1], (n, 1)), np.tile(orr[-1], (n, 1, 1)), "place", False, none)
+
+        wp, wr, q = np.concatenate(seg_wp), np.concatenate(seg_wr), np.concatenate(seg_q)
+        # attached frames that were left None (lift) follow the palm with the pickup grasp
+        op_list, or_list = [], []
+        for k_seg, (o, r) in enumerate(zip(seg_op, seg_or)):
+            if o.ndim == 0 or o.dtype == object:
+                w_p, w_r = seg_wp[k_seg], seg_wr[k_seg]
+                o = w_p + np.einsum("tij,j->ti", w_r, g1.obj_pos.numpy())
+                r = w_r @ g1.obj_rot.numpy()
+            op_list.append(o)
+            or_list.append(r)
+        t = np.arange(len(wp)) / self.fps
+        motion = TrueMotion(self.fps, t, wp, wr, q, np.concatenate(op_list), np.concatenate(or_list),
+                            np.concatenate(seg_ph), np.concatenate(seg_held), np.concatenate(seg_att), [g1, g2])
+        return self._cleanup(motion)
+
+    def _place_rot(self, g: Grasp, yaw: float) -> Tensor:
+        """Rest orientation for putting the object down from grasp g, the palm as high as possible."""
+        best, best_score = None, -np.inf
+        for k in range(12):
+            cand = quat_to_mat(self.obj.rest_quat(yaw + (k * np.pi / 6 if self.obj.upright else 0.0)))
+            if not self.obj.upright and self.obj.symmetric:
+                cand = cand @ _rot(self.obj.handle_axis * (k * np.pi / 6))
+            elif not self.obj.upright and k >= 2:
+                break
+            elif not self.obj.upright and k == 1:
+                cand = quat_to_mat(self.obj.rest_quat(yaw + np.pi))
+            wr = cand @ g.obj_rot.T
+            score = float(-(wr[:, 0] @ torch.tensor([0.0, 0.0, 1.0], dtype=F64)))  # palm normal down
+            if score > best_score:
+                best, best_score = cand, score
+        return best
+
+    def _functional(self, g: Grasp, n: int, w_pos0: Tensor):
+        """Wrist and object poses (n frames) of the functional motion with grasp g."""
+        rng, obj = self.rng, self.obj
+        u = np.linspace(0, 1, n)
+        motion = self.plan.motion
+        if motion in ("write", "scoop"):
+            # pen tip (handle +axis end) on the table, the pen tilted 50-70 deg, strokes in the plane
+            el = rng.uniform(np.deg2rad(50), np.deg2rad(70))
+            psi = rng.uniform(-0.4, 0.4)
+            tip_dir = torch.tensor([np.cos(el) * np.cos(psi), np.cos(el) * np.sin(psi), -np.sin(el)], dtype=F64)
+            base = _rot_between(obj.handle_axis, tip_dir)
+            best, best_score = None, -np.inf
+            for k in range(16):  # roll about the pen axis: palm as level as possible, fingers forward
+                r = _rot(tip_dir * (k * np.pi / 8)) @ base
+                wr = r @ g.obj_rot.T
+                score = float(-wr[2, 0] + 0.5 * wr[0, 2])
+                if score > best_score:
+                    best, best_score = r, score
+            o_rot = best
+            tip_local = obj.handle_center + obj.handle_half * obj.handle_axis
+            n_strokes = int(rng.integers(2, 5))
+            centre = np.array([w_pos0[0] + rng.uniform(0.0, 0.06), w_pos0[1] + rng.uniform(-0.05, 0.05)])
+            tip_xy = np.zeros((n, 2))
+            tip_z = np.zeros(n)
+            bounds = np.linspace(0, n, n_strokes + 1).astype(int)
+            cursor = centre.copy()
+            for s in range(n_strokes):
+                a, b = bounds[s], bounds[s + 1]
+                m = b - a
+                uu = np.linspace(0, 1, m)
+                ang = rng.uniform(-np.pi, np.pi)
+                length = rng.uniform(0.02, 0.05)
+                curve = rng.uniform(-0.01, 0.01)
+                d = np.array([np.cos(ang), np.sin(ang)])
+                nrm = np.array([-d[1], d[0]])
+                start = cursor
+                stroke = start + np.outer(min_jerk(uu), d * length) + np.outer(np.sin(np.pi * uu), nrm * curve)
+                tip_xy[a:b] = stroke
+                lift = 0.015 * (np.clip(1 - uu / 0.15, 0, 1) + np.clip((uu - 0.85) / 0.15, 0, 1))
+                tip_z[a:b] = lift if motion == "write" else 0.02 + 0.02 * np.sin(np.pi * uu)
+                cursor = stroke[-1] + rng.normal(0, 0.01, 2)
+            tip_z[:3] = np.maximum(tip_z[:3], 0.015)
+            rim = obj.handle_radius * float(np.cos(el))  # lowest rim point below the axis end
+            tip = np.concatenate([tip_xy, (tip_z + rim + 0.0005)[:, None]], 1)
+            o_rot_t = np.tile(o_rot.numpy(), (n, 1, 1))
+            op = tip - np.einsum("tij,j->ti", o_rot_t, tip_local.numpy())
+            wr = o_rot_t @ g.obj_rot.numpy().T
+            wp = op - np.einsum("tij,j->ti", wr, g.obj_pos.numpy())
+            return wp, wr, op, o_rot_t
+        # swings (hammer, stick), pouring (cup): rotations about a wrist axis with the palm sideways
+        x_p = np.array([0.0, 1.0, 0.0])
+        y_p = np.array([0.0, 0.0, 1.0])
+        wr0 = torch.as_tensor(np.stack([x_p, y_p, np.cross(x_p, y_p)], 1)) @ _rot(rng.normal(0, 0.1, 3))
+        if motion == "pour":
+            wr0 = torch.as_tensor(np.stack([np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0, -1.0, 0])], 1))
+        n_sw = int(rng.integers(2, 5))
+        amp = rng.uniform(np.deg2rad(25), np.deg2rad(45)) if motion != "pour" else rng.uniform(0.8, 1.3)
+        phase = (1 - np.cos(2 * np.pi * n_sw * u)) / 2 if motion != "pour" else np.sin(np.pi * u) ** 2
+        axis_local = np.array([1.0, 0.0, 0.0]) if motion != "pour" else np.array([0.0, 0.0, 1.0])
+        wr = np.stack([(wr0 @ _rot(axis_local * (amp * ph))).numpy() for ph in phase])
+        wp = np.tile(w_pos0.numpy() + np.array([0.02, 0.0, 0.08]), (n, 1))
+        wp[:, 2] -= 0.04 * phase
+        op = wp + np.einsum("tij,j->ti", wr, g.obj_pos.numpy())
+        orr = wr @ g.obj_rot.numpy()
+        # keep the whole object above the table
+        low = np.min((self.samples.numpy() @ orr.transpose(0, 2, 1))[..., 2] + op[:, None, 2], axis=1)
+        dz = max(0.0, 0.02 - float(low.min()))
+        wp[:, 2] += dz
+        op[:, 2] += dz
+        return wp, wr, op, orr
+
+    def _cleanup(self, m: TrueMotion) -> TrueMotion:
+        """Re-solve every frame: held pads on their grasp targets, the rest of the hand out of the object."""
+        wr = torch.as_tensor(m.wrist_rot)
+        wp = torch.as_tensor(m.wrist_pos)
+        rel_r = wr.transpose(1, 2) @ torch.as_tensor(m.object_rot)
+        rel_p = (wr.transpose(1, 2) @ (torch.as_tensor(m.object_pos) - wp)[..., None]).squeeze(-1)
+        q = torch.as_tensor(m.q)
+        held = torch.as_tensor(m.held)
+        cap_gap, _ = hand_object_gaps(self.hand, self.geom, self.obj, q, torch.zeros_like(wp),
+                                      torch.eye(3, dtype=F64).expand(len(q), 3, 3), rel_p, rel_r)
+        near = (cap_gap.amin(1) < 0.003) | held.any(1)  # only frames where the hand is at the object
+        if near.any():
+            pad = self.hand.pad_chain.fk(q[near]).tip_pos
+            q_new, _ = contact_ik(self.hand, self.geom, self.obj, q[near], rel_p[near], rel_r[near], pad, held[near],
+                                  iters=5)
+            q = q.clone()
+            q[near] = release_penetrating(self.hand, self.geom, self.obj, q_new, rel_p[near], rel_r[near])
+        m.q = q.numpy()
+        return m
