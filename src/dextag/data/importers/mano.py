@@ -7,7 +7,12 @@ from the pose alone; joint *positions* need the hand's rest skeleton, which come
 **never downloaded** by dextag: the user passes their path (`--mano-model`). Accepted: a `.npz` with
 `v_template (778,3)`, `shapedirs (778,3,10)`, `J_regressor (16,778)` (dense), e.g. converted once from
 `MANO_RIGHT.pkl` with the official loader; or a `.pkl` holding those keys as plain numpy arrays (read
-by `dextag.data.safe_pickle`; the original chumpy pickle is refused, convert it).
+by `dextag.data.safe_pickle`; the original chumpy pickle is refused, convert it). One-time conversion of
+the official file (which you trust; it needs `chumpy` and `scipy`), outside dextag:
+
+    m = pickle.load(open("MANO_RIGHT.pkl", "rb"), encoding="latin1")
+    np.savez("MANO_RIGHT.npz", v_template=np.array(m["v_template"]), shapedirs=np.array(m["shapedirs"]),
+             J_regressor=m["J_regressor"].toarray())
 
 Approximation (documented): fingertips are the manotorch tip vertices (745, 317, 444, 556, 673,
 thumb -> little) attached **rigidly** to their distal joint, i.e. blend skinning and pose correctives
