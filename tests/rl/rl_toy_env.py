@@ -10,6 +10,7 @@ eval mode starting env i at frame 0 of reference i % M.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import torch
 from rsl_rl.env import VecEnv
@@ -48,9 +49,33 @@ class ToyTrackingEnv(VecEnv):
         self.ref_idx = torch.arange(self.num_envs) % cfg.num_refs
         self.pos = self.paths[self.ref_idx, 0].clone()
         self.last_action = torch.zeros(self.num_envs, N_ACT)
+        self.refs = SimpleNamespace(ids=[f"toy_{i}" for i in range(cfg.num_refs)], num_refs=cfg.num_refs,
+                                    frame=self._ref_frame)
+        self.t = self.episode_length_buf
+        self.tactile_map = torch.zeros(self.num_envs, 768)
+        self.last_reward_terms: dict = {}
+        self.last_terminations: dict = {}
         self.completion_log: list[tuple[int, float]] = []
         self._last_completion = torch.full((cfg.num_refs,), float("nan"))
         self.global_step = 0
+
+    def _ref_frame(self, ref, t, names=None):
+        """Reference tactile map of frames t (N,) of references ref (N,): contact in the second half."""
+        contact = (t.float() / self.lengths[ref] > 0.5).float()[:, None]
+        return {"tactile": contact.expand(len(ref), 768) * 0.5}
+
+    def reset(self) -> TensorDict:
+        ids = torch.arange(self.num_envs)
+        if self.cfg.mode == "eval":
+            self.ref_idx[:] = ids % self.cfg.num_refs
+        self.episode_length_buf[:] = 0
+        self.pos = self.paths[self.ref_idx, 0].clone()
+        return self.get_observations()
+
+    def reference_action(self) -> torch.Tensor:
+        a = torch.zeros(self.num_envs, N_ACT)
+        a[:, :3] = ((self._target(1) - self.pos) / 0.1).clamp(-1, 1)
+        return a
 
     def _target(self, offset: int = 0) -> torch.Tensor:
         idx = (self.episode_length_buf + offset).clamp(max=self.paths.shape[1] - 1)
@@ -67,6 +92,7 @@ class ToyTrackingEnv(VecEnv):
         state = torch.zeros(n, 127)
         state[:, :3] = self.pos
         t_sim = (err.norm(dim=-1, keepdim=True) < 0.05).float().expand(n, 768) * 0.5
+        self.tactile_map = t_sim
         policy = torch.cat([ref_now, state, t_sim], -1)
         critic_parts = [policy, future.flatten(1)]
         if any(name == "t_ref" for name, _ in self.spec["critic"]):
@@ -93,11 +119,12 @@ class ToyTrackingEnv(VecEnv):
         for i, c in zip(ids.tolist(), comp.tolist()):
             self.completion_log.append((int(self.ref_idx[i]), c))
             self._last_completion[self.ref_idx[i]] = c
-        extras = {"time_outs": time_out & ~failed,
-                  "log": {"reward/obj_pos": rew.mean(), "reward/wrist_pos": torch.exp(-10 * err).mean(),
-                          "episode/completion": comp.mean() if len(ids) else torch.tensor(float("nan"))},
-                  "reward_terms": {"obj_pos": rew, "obj_rot": rew, "wrist_pos": rew, "wrist_rot": rew,
-                                   "hand_joints": rew}}
+        self.last_reward_terms = {"object_pos": rew, "object_rot": rew, "wrist_pos": rew, "wrist_rot": rew,
+                                  "hand_joints": rew}
+        self.last_terminations = {"tracking_error": failed}
+        extras = {"time_outs": time_out & ~failed, "log": {"reward/object_pos": rew.mean()}}
+        if len(ids):
+            extras["log"]["episode/completion"] = comp.mean()
         if len(ids):
             if self.cfg.mode == "train":
                 self.ref_idx[ids] = torch.randint(0, self.cfg.num_refs, (len(ids),))

@@ -30,6 +30,7 @@ ARGS = [*BASE, "--budget", str(ENVS * STEPS * TOTAL_IT)]
 def _env():
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
+    env["OMP_NUM_THREADS"] = "1"
     return env
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import torch
 import tyro
 
 from dextag.errors import DextagError
@@ -25,19 +26,23 @@ class TrainArgs:
     budget: str = "cpu"  # smoke | cpu | gpu | paper | <env steps>
     num_envs: int | None = None
     device: str = "cpu"
+    action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.5 rad * a)
     model: str = "paper"  # network sizes: paper (~1.6 M actor parameters) | small (tests, smoke runs)
     out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
     resume: str | None = None  # RUN folder to continue
     quiet: bool = False  # no progress bar
+    threads: int | None = None  # torch intra-op threads (1 is fastest on a shared, oversubscribed CPU)
     save_every_s: float = TrainConfig.save_every_s  # periodic checkpoint interval, wall-clock seconds
     env_factory: str = TrainConfig.env_factory  # "module:function(cfg, mode, ids) -> VecEnv" (baselines, tests)
 
 
 def main(argv: list[str]) -> int:
     args = tyro.cli(TrainArgs, args=argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     if args.resume is not None:
         given = [f.name for f in dataclasses.fields(TrainArgs)
-                 if f.name not in ("resume", "quiet") and getattr(args, f.name) != f.default]
+                 if f.name not in ("resume", "quiet", "threads") and getattr(args, f.name) != f.default]
         if given:
             raise DextagError(f"--resume {args.resume}: expected no other options (the run's config is reused), "
                               f"found --{', --'.join(given)}")
@@ -48,7 +53,7 @@ def main(argv: list[str]) -> int:
         cfg = TrainConfig(refs=args.refs, task=args.task or args.object, variant=args.variant, seed=args.seed,
                           split=args.split, budget=args.budget, num_envs=args.num_envs, device=args.device,
                           env_factory=args.env_factory, save_every_s=args.save_every_s,
-                          model=model_preset(args.model))
+                          model=model_preset(args.model), action_mode=args.action_mode)
         run = train(cfg, args.out, progress=not args.quiet)
     print(f"run: {run}")
     return 0

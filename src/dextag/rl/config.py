@@ -82,6 +82,7 @@ class TrainConfig:
     save_every_s: float = 180.0  # periodic atomic checkpoint interval (wall clock)
     save_every_it: int | None = None  # additionally every N iterations (tests)
     env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
+    action_mode: str = "absolute"  # env actions: absolute joint targets (paper) | residual on the reference joints
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 
@@ -102,6 +103,8 @@ class TrainConfig:
         if self.task not in TASKS:
             raise DextagError(f"--task: expected one of {', '.join(TASKS)}, found {self.task!r}")
         critic_has_t_ref(self.variant)  # raises with the list of variants
+        if self.action_mode not in ("absolute", "residual"):
+            raise DextagError(f"--action-mode: expected absolute or residual, found {self.action_mode!r}")
         self.resolved_budget()
 
 

@@ -93,8 +93,8 @@ class TeacherRunner(OnPolicyRunner):
         self.current_learning_iteration = self.iterations_done
         self.logger.tot_timesteps = self.env_steps
         self._truncate_progress()
-        if hasattr(self.env, "set_training_step"):  # curriculum (table-force schedule) continues
-            self.env.set_training_step(self.env_steps // self.env.num_envs)
+        if hasattr(self.env, "common_step_counter"):  # the table-force curriculum continues where it was
+            self.env.common_step_counter = self.iterations_done * self.cfg["num_steps_per_env"]
 
     # --- the loop ----------------------------------------------------------------------------------
     def learn(self, total_iterations: int, progress: bool = True) -> None:  # type: ignore[override]

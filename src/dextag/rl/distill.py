@@ -1,0 +1,416 @@
+"""DAgger distillation of a teacher run into the tactile-free point-cloud student (paper §Distillation).
+
+Student inputs (the deploy contract, `STUDENT_INPUTS`):
+- `student` (N, 736): joint angles, joint velocities, wrist pose, last action, 8-step
+  proprioception-action history (`envs.obs`); normalised inside the model (running mean/std buffers),
+- `student_future` (N, 16, 7): future target object poses only (no hand reference),
+- `student_points` (N, P, 3): wrist-camera point cloud, world frame minus the current wrist position,
+  encoded by a PointNet (shared per-point MLP + max pool).
+Output: 27 actions in the env's normalised joint-target space.
+
+Loop (`Distiller.learn`, one iteration): roll out `steps_per_iter` steps where each env executes the
+teacher's action with probability β (else the student's), record (student obs, teacher action) for
+every step into an aggregated FIFO dataset, then fit the student by MSE for `epochs` passes; β decays
+geometrically per iteration (β₀ = 1: the first iteration is behaviour cloning). Episodes terminate on
+object mismatch only (`TrackingEnvConfig.student=True`); the same SE(2)+scale augmentation as the
+teacher applies (the env's). Checkpoints (atomic, weights-only): student, normaliser, optimiser,
+iteration, env steps; `--resume` continues from the last one.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn as nn
+from tensordict import TensorDict
+from tqdm import tqdm
+
+from dextag.constants import FUTURE_FRAMES, N_ACTIONS
+from dextag.envs.obs import STUDENT_FUTURE_DIM, group_shape, obs_spec
+from dextag.errors import DextagError
+from dextag.sensors.camera import WristCamera, WristCameraConfig, to_point_cloud
+from dextag.utils.atomic import atomic_path, write_text_atomic
+
+STUDENT_GROUPS = ("student", "student_future", "student_points")
+POINTS_GROUP = "student_points"
+CONFIG_FILE = "distill_config.json"
+PROGRESS_FILE = "progress.csv"
+LAST = "last.pt"
+
+
+# --- the student network -------------------------------------------------------------------------------
+
+class RunningNorm(nn.Module):
+    """Per-feature running mean/std (buffers, so they export to ONNX and load with the weights)."""
+
+    def __init__(self, dim: int, eps: float = 1e-2):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("var", torch.ones(dim))
+        self.register_buffer("count", torch.zeros(()))
+        self.eps = eps
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        x = x.reshape(-1, x.shape[-1])
+        n, mean, var = x.shape[0], x.mean(0), x.var(0, unbiased=False)
+        total = self.count + n
+        delta = mean - self.mean
+        self.mean += delta * n / total
+        self.var = (self.var * self.count + var * n + delta.square() * self.count * n / total) / total
+        self.count = total
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / torch.sqrt(self.var + self.eps)
+
+
+def _mlp(dims: list[int], out_act: bool = True) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(dims[:-1], dims[1:])):
+        layers.append(nn.Linear(a, b))
+        if out_act or i < len(dims) - 2:
+            layers.append(nn.ELU())
+    return nn.Sequential(*layers)
+
+
+class PointNetEncoder(nn.Module):
+    """(N, P, 3) → (N, latent): shared per-point MLP, then max over points (order invariant)."""
+
+    def __init__(self, hidden: tuple[int, ...] = (64, 128), latent: int = 256):
+        super().__init__()
+        self.point_mlp = _mlp([3, *hidden, latent])
+        self.latent = latent
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        return self.point_mlp(points).amax(dim=1)
+
+
+@dataclass
+class StudentModelConfig:
+    hidden: tuple[int, ...] = (512, 256, 128)
+    future_latent: int = 128
+    point_hidden: tuple[int, ...] = (64, 128)
+    point_latent: int = 256
+
+
+class StudentPolicy(nn.Module):
+    """forward(student (N,736), student_future (N,16,7), student_points (N,P,3)) → actions (N,27)."""
+
+    def __init__(self, proprio_dim: int, future_shape: tuple[int, int], cfg: StudentModelConfig = StudentModelConfig(),
+                 num_actions: int = N_ACTIONS):
+        super().__init__()
+        self.proprio_dim, self.future_shape = int(proprio_dim), tuple(future_shape)
+        self.proprio_norm = RunningNorm(proprio_dim)
+        self.future_norm = RunningNorm(future_shape[1])
+        self.future_enc = _mlp([future_shape[0] * future_shape[1], 256, cfg.future_latent])
+        self.points = PointNetEncoder(cfg.point_hidden, cfg.point_latent)
+        self.head = _mlp([proprio_dim + cfg.future_latent + cfg.point_latent, *cfg.hidden, num_actions], out_act=False)
+
+    def update_normalization(self, student: torch.Tensor, future: torch.Tensor) -> None:
+        self.proprio_norm.update(student)
+        self.future_norm.update(future)
+
+    def forward(self, student: torch.Tensor, student_future: torch.Tensor, student_points: torch.Tensor) -> torch.Tensor:
+        f = self.future_enc(self.future_norm(student_future).flatten(1))
+        return self.head(torch.cat([self.proprio_norm(student), f, self.points(student_points)], dim=-1))
+
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        return self(obs["student"], obs["student_future"], obs[POINTS_GROUP])
+
+
+# --- the env with the wrist point cloud ---------------------------------------------------------------
+
+class PointCloudEnv:
+    """Wraps a `TrackingEnv` on the CPU backend: adds group `student_points` (N,P,3) to its observations.
+
+    Points: ray-cast wrist camera (`sensors.camera`) in each world's current state, world frame minus the
+    wrist position. Everything else (step semantics, extras, completion bookkeeping) is the env's.
+    """
+
+    def __init__(self, env, camera: WristCameraConfig = WristCameraConfig(), seed: int = 0):
+        self.env, self.camera_cfg = env, camera
+        batch = getattr(env.backend, "batch", None)
+        if batch is None:
+            raise DextagError("distill:backend: expected the CPU backend (mujoco.batch ray casting), found "
+                              f"{type(env.backend).__name__}")
+        self.camera = WristCamera(env.backend.sim.model, camera)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.num_envs, self.num_actions, self.device = env.num_envs, env.num_actions, env.device
+
+    def __getattr__(self, name):  # episode_length_buf, completion_log, reference_completion, cfg, ...
+        return getattr(self.env, name)
+
+    def _with_points(self, obs: TensorDict) -> TensorDict:
+        s = self.env.state
+        dist, dirs, origin = self.camera.cast_batch(self.env.backend.batch, s.wrist_pos.double().numpy(),
+                                                    s.wrist_quat.double().numpy())
+        pc = to_point_cloud(dist, dirs, origin, self.camera_cfg, self.generator)
+        obs[POINTS_GROUP] = pc.points - s.wrist_pos[:, None, :].to(pc.points)
+        return obs
+
+    def get_observations(self) -> TensorDict:
+        return self._with_points(self.env.get_observations())
+
+    def step(self, actions: torch.Tensor):
+        obs, rew, done, extras = self.env.step(actions)
+        return self._with_points(obs), rew, done, extras
+
+
+def make_student_env(teacher_cfg, num_envs: int, mode: str = "train", ids=None, seed: int = 0,
+                     camera: WristCameraConfig = WristCameraConfig()) -> PointCloudEnv:
+    """The teacher's task and references in student mode (object-only terminations) with the point cloud."""
+    from dextag.envs.reference import ReferenceSet
+    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+
+    refs = ReferenceSet.from_file(teacher_cfg.refs, ids=ids)
+    env_cfg = TrackingEnvConfig(object=teacher_cfg.object, num_envs=num_envs, variant=teacher_cfg.variant,
+                                mode=mode, student=True, seed=seed, print_spec=False)
+    return PointCloudEnv(TrackingEnv(env_cfg, refs), camera, seed)
+
+
+# --- configuration -----------------------------------------------------------------------------------
+
+@dataclass
+class DistillConfig:
+    teacher: str = ""  # teacher run directory (`dextag train`)
+    seed: int = 0
+    iterations: int = 20
+    num_envs: int = 32
+    steps_per_iter: int = 32  # rollout steps per env per iteration
+    beta0: float = 1.0  # probability of executing the teacher's action at iteration 0
+    beta_decay: float = 0.8  # beta_i = beta0 * beta_decay ** i
+    epochs: int = 4  # passes over the aggregated dataset per iteration
+    batch_size: int = 512
+    learning_rate: float = 5e-4
+    buffer_size: int = 50_000  # aggregated (obs, teacher action) pairs kept (FIFO)
+    split: str | None = None  # split JSON (train ids); None: every reference
+    save_every_it: int = 5
+    camera: WristCameraConfig = field(default_factory=WristCameraConfig)
+    model: StudentModelConfig = field(default_factory=StudentModelConfig)
+
+    def beta(self, iteration: int) -> float:
+        return self.beta0 * self.beta_decay ** iteration
+
+    def check(self) -> None:
+        if not 0.0 <= self.beta0 <= 1.0 or not 0.0 <= self.beta_decay <= 1.0:
+            raise DextagError(f"distill:beta: expected beta0, beta_decay in [0, 1], found {self.beta0}, {self.beta_decay}")
+        for name in ("iterations", "num_envs", "steps_per_iter", "epochs", "batch_size", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise DextagError(f"distill:{name}: expected >= 1, found {getattr(self, name)}")
+
+
+def config_to_dict(cfg: DistillConfig) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def config_from_dict(d: dict) -> DistillConfig:
+    d = dict(d)
+    cam = d.pop("camera", {})
+    cam = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
+    model = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("model", {}).items()}
+    return DistillConfig(**d, camera=WristCameraConfig(**cam), model=StudentModelConfig(**model))
+
+
+def build_student(env_obs: TensorDict, cfg: StudentModelConfig) -> StudentPolicy:
+    spec = obs_spec()
+    want = {"student": group_shape(spec, "student"), "student_future": (FUTURE_FRAMES, STUDENT_FUTURE_DIM)}
+    for g, shape in want.items():
+        if tuple(env_obs[g].shape[1:]) != shape:
+            raise DextagError(f"distill:obs:{g}: expected per-env shape {shape}, found {tuple(env_obs[g].shape[1:])}")
+    return StudentPolicy(env_obs["student"].shape[-1], tuple(env_obs["student_future"].shape[1:]), cfg)
+
+
+# --- the DAgger loop -----------------------------------------------------------------------------------
+
+class Distiller:
+    """Owns the student, the aggregated dataset and the run directory; `learn()` is the visible loop.
+
+    `teacher`: TensorDict obs → (N,27) actions (deterministic). `env`: VecEnv-like with the student groups.
+    """
+
+    def __init__(self, env, teacher, cfg: DistillConfig, run: Path | None = None):
+        cfg.check()
+        self.env, self.teacher, self.cfg, self.run = env, teacher, cfg, (Path(run) if run is not None else None)
+        torch.manual_seed(cfg.seed)
+        self.generator = torch.Generator().manual_seed(cfg.seed)
+        obs = env.get_observations()
+        self.student = build_student(obs, cfg.model)
+        self.optimizer = torch.optim.Adam(self.student.parameters(), lr=cfg.learning_rate)
+        self.iteration, self.env_steps = 0, 0
+        self.buffer: dict[str, torch.Tensor] = {}
+        self.completions: list[float] = []
+
+    # dataset --------------------------------------------------------------------------------------
+    def _add(self, obs: TensorDict, target: torch.Tensor) -> None:
+        new = {g: obs[g].detach().float() for g in STUDENT_GROUPS}
+        new["target"] = target.detach().float()
+        for k, v in new.items():
+            self.buffer[k] = v if k not in self.buffer else torch.cat([self.buffer[k], v])[-self.cfg.buffer_size:]
+
+    def _fit(self) -> float:
+        n = len(self.buffer["target"])
+        losses = []
+        for _ in range(self.cfg.epochs):
+            perm = torch.randperm(n, generator=self.generator)
+            for i in range(0, n, self.cfg.batch_size):
+                idx = perm[i:i + self.cfg.batch_size]
+                pred = self.student(*(self.buffer[g][idx] for g in STUDENT_GROUPS))
+                loss = (pred - self.buffer["target"][idx]).square().mean()
+                self.optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.student.parameters(), 1.0)
+                self.optimizer.step()
+                losses.append(loss.item())
+        return float(np.mean(losses))
+
+    # loop -------------------------------------------------------------------------------------------
+    def learn(self, progress: bool = True) -> None:
+        cfg = self.cfg
+        obs = self.env.get_observations()
+        bar = tqdm(total=cfg.iterations, initial=self.iteration, desc="distill", disable=not progress, unit="it")
+        while self.iteration < cfg.iterations:
+            t0 = time.perf_counter()
+            beta = cfg.beta(self.iteration)
+            comps, mismatch = [], []
+            for _ in range(cfg.steps_per_iter):
+                with torch.no_grad():
+                    a_teacher = self.teacher(obs)
+                    self.student.update_normalization(obs["student"], obs["student_future"])
+                    a_student = self.student.act(obs)
+                self._add(obs, a_teacher)
+                use_teacher = torch.rand(self.env.num_envs, 1, generator=self.generator) < beta
+                obs, _, _, extras = self.env.step(torch.where(use_teacher, a_teacher, a_student))
+                mismatch.append((a_student - a_teacher).square().mean().item())
+                c = extras.get("log", {}).get("episode/completion")
+                if c is not None and not (isinstance(c, float) and math.isnan(c)):
+                    comps.append(float(c))
+            self.env_steps += cfg.steps_per_iter * self.env.num_envs
+            loss = self._fit()
+            self.iteration += 1
+            wall = time.perf_counter() - t0
+            row = {"iteration": self.iteration, "env_steps": self.env_steps, "beta": round(beta, 4),
+                   "loss": loss, "action_mse_rollout": float(np.mean(mismatch)),
+                   "completion": float(np.mean(comps)) if comps else float("nan"),
+                   "steps_per_s": cfg.steps_per_iter * self.env.num_envs / wall, "buffer": len(self.buffer["target"])}
+            self._append_progress(row)
+            bar.set_postfix(loss=f"{loss:.4f}", beta=f"{beta:.2f}", comp=f"{row['completion']:.2f}")
+            bar.update(1)
+            if self.run is not None and (self.iteration % cfg.save_every_it == 0 or self.iteration == cfg.iterations):
+                self.save()
+        bar.close()
+
+    # run directory --------------------------------------------------------------------------------------
+    def state(self) -> dict:
+        return {"student_state_dict": self.student.state_dict(), "optimizer_state_dict": self.optimizer.state_dict(),
+                "iterations": self.iteration, "env_steps": self.env_steps}
+
+    def save(self) -> Path:
+        folder = self.run / "checkpoints"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"student_{self.iteration:06d}.pt"
+        for target in (path, folder / LAST):
+            with atomic_path(target) as tmp:
+                torch.save(self.state(), tmp)
+        return path
+
+    def restore(self, path: Path) -> None:
+        state = load_student_checkpoint(path)
+        self.student.load_state_dict(state["student_state_dict"])
+        self.optimizer.load_state_dict(state["optimizer_state_dict"])
+        self.iteration, self.env_steps = int(state["iterations"]), int(state["env_steps"])
+
+    def _append_progress(self, row: dict) -> None:
+        if self.run is None:
+            return
+        path = self.run / PROGRESS_FILE
+        new = not path.exists()
+        with open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+
+
+def load_student_checkpoint(path: Path) -> dict:
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoints" / LAST
+    if not path.is_file():
+        raise DextagError(f"{path}: expected a student checkpoint written by `dextag distill`, found no file")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
+        raise DextagError(f"{path}: expected a weights-only checkpoint, found {type(err).__name__}") from None
+    for key in ("student_state_dict", "iterations", "env_steps"):
+        if key not in state:
+            raise DextagError(f"{path}: expected checkpoint key {key!r}, found keys {sorted(state)}")
+    return state
+
+
+def load_student(run: Path) -> tuple[StudentPolicy, DistillConfig]:
+    """The student of a distill run (last checkpoint) and its config, without building an env."""
+    run = Path(run)
+    cfg = load_config(run)
+    state = load_student_checkpoint(run)
+    sd = state["student_state_dict"]
+    proprio = sd["proprio_norm.mean"].shape[0]
+    future_dim = sd["future_norm.mean"].shape[0]
+    frames = sd["future_enc.0.weight"].shape[1] // future_dim
+    student = StudentPolicy(proprio, (frames, future_dim), cfg.model)
+    student.load_state_dict(sd)
+    return student.eval(), cfg
+
+
+def load_config(run: Path) -> DistillConfig:
+    path = Path(run) / CONFIG_FILE
+    try:
+        return config_from_dict(json.loads(path.read_text()))
+    except (OSError, json.JSONDecodeError, TypeError) as err:
+        raise DextagError(f"{path}: expected a config written by `dextag distill`, found {err}") from None
+
+
+def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool = True, env=None, teacher=None) -> Path:
+    """Distil `cfg.teacher` into a student in `run`. `env`/`teacher` override the defaults (tests)."""
+    run = Path(run)
+    if resume:
+        cfg = load_config(run)
+    elif (run / CONFIG_FILE).exists():
+        raise DextagError(f"{run}: a distill run already exists here; use --resume or another --out")
+    cfg.check()
+    run.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        write_text_atomic(run / CONFIG_FILE, json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    if env is None or teacher is None:
+        from dextag.rl.config import load_config as load_teacher_config
+        from dextag.rl.train import load_policy, split_ids
+
+        teacher_cfg = load_teacher_config(Path(cfg.teacher) / "config.json")
+        env = env or make_student_env(teacher_cfg, cfg.num_envs, "train", split_ids(cfg.split, "train"), cfg.seed,
+                                      cfg.camera)
+        teacher = teacher or load_policy(Path(cfg.teacher), env)[0]
+    d = Distiller(env, teacher, copy.deepcopy(cfg), run)
+    if resume:
+        d.restore(run)
+        if (run / PROGRESS_FILE).exists():  # keep only rows up to the restored iteration
+            rows = list(csv.DictReader(open(run / PROGRESS_FILE)))
+            kept = [r for r in rows if int(r["iteration"]) <= d.iteration]
+            with atomic_path(run / PROGRESS_FILE) as tmp, open(tmp, "w", newline="") as f:
+                if kept:
+                    w = csv.DictWriter(f, fieldnames=list(kept[0]))
+                    w.writeheader()
+                    w.writerows(kept)
+    try:
+        d.learn(progress=progress)
+    except KeyboardInterrupt:
+        d.save()
+        raise
+    return run

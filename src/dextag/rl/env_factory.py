@@ -1,0 +1,60 @@
+"""The default env factory of `dextag.rl.train`: a `TrackingEnv` over the run's references.
+
+`make_env(cfg, mode, ids)`: `mode` "train" (the budget's env count, RSI) or "eval" (one env per
+reference, frame 0); `ids` the reference ids (None: every reference of `cfg.refs`). Short-horizon tasks
+(`<object>-pickup`) cut every reference after its approach + pickup (grasp and lift) segments, using the
+demo's phase labels (`data.demo.PHASES`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from dextag.constants import CONTROL_DT
+from dextag.data.demo import PHASES
+from dextag.errors import DextagError
+
+PICKUP_PHASES = ("approach", "pickup")  # synth: pickup = close the grasp, then lift
+
+
+def pickup_end_time(t: np.ndarray, phase: np.ndarray | None, source: str) -> float:
+    """Time (s, from the demo's first frame) where the first phase after approach + pickup begins."""
+    if phase is None or not np.any(phase):
+        raise DextagError(f"{source}: expected phase labels for a pickup task, found none")
+    keep = np.isin(phase, [PHASES.index(p) for p in PICKUP_PHASES])
+    later = np.nonzero(~keep & (phase > PHASES.index(PICKUP_PHASES[-1])))[0]
+    end = int(later[0]) if len(later) else len(t)
+    if end < 2:
+        raise DextagError(f"{source}: expected approach/pickup frames before phase {PHASES[phase[0]]!r}, found none")
+    return float(t[end - 1] - t[0])
+
+
+def pickup_lengths(path: str, ids: list[str], lengths: torch.Tensor, control_dt: float = CONTROL_DT) -> torch.Tensor:
+    """(M,) reference lengths in control frames, cut at the end of the pickup segment of each demo."""
+    from dextag.data.store import open_dataset
+
+    ds = open_dataset(path)
+    out = lengths.clone()
+    for m, demo_id in enumerate(ids):
+        d = ds.load(demo_id)
+        end_frame = int(round(pickup_end_time(np.asarray(d.t), d.phase, f"{path}:{demo_id}") / control_dt)) + 1
+        out[m] = min(int(lengths[m]), max(end_frame, 2))
+    return out
+
+
+def make_env(cfg, mode: str, ids: list[str] | None):
+    """`TrackingEnv` for `cfg` (a `rl.config.TrainConfig`)."""
+    from dextag.envs.reference import ReferenceSet
+    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+
+    refs = ReferenceSet.from_file(cfg.refs, ids=ids, device=cfg.device)
+    if refs.object != cfg.object:
+        raise DextagError(f"{cfg.refs}: expected references of object {cfg.object!r} (task {cfg.task}), "
+                          f"found {refs.object!r}")
+    if cfg.pickup_only:
+        refs.lengths = pickup_lengths(cfg.refs, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
+    num_envs = cfg.resolved_budget().num_envs if mode == "train" else refs.num_refs
+    env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
+                                seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode)
+    return TrackingEnv(env_cfg, refs)

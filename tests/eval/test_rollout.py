@@ -1,0 +1,93 @@
+"""eval.rollout and eval.metrics against hand-computed values on a scripted fake env."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from dextag.errors import DextagError
+from dextag.eval.metrics import format_pm, mean_std, summarize
+from dextag.eval.rollout import rollout
+
+
+class ScriptedEnv:
+    """Env i ends its episode after `ends[i]` steps; per-step terms are fixed numbers per env.
+
+    Reference maps have contact on every frame t >= 2; the simulated map equals the reference for env 0
+    (agreement 1) and is empty for env 1 (agreement exp(-4 * mean |N(blur(ref))|)).
+    """
+
+    def __init__(self, ends=(3, 5), mode="eval"):
+        self.cfg = SimpleNamespace(mode=mode)
+        self.ends = torch.tensor(ends)
+        self.num_envs = len(ends)
+        self.refs = SimpleNamespace(ids=[f"r{i}" for i in range(len(ends))], num_refs=len(ends), frame=self._frame)
+        self.ref_idx = torch.arange(self.num_envs)
+        self.t = torch.zeros(self.num_envs, dtype=torch.long)
+        self.tactile_map = torch.zeros(self.num_envs, 768)
+        self._completion = torch.full((self.num_envs,), float("nan"))
+
+    def _frame(self, ref, t, names=None):
+        m = torch.zeros(len(ref), 768)
+        m[t >= 2, :10] = 2.0
+        return {"tactile": m}
+
+    def reset(self):
+        self.t[:] = 0
+        return {}
+
+    def step(self, actions):
+        self.t += 1
+        done = self.t >= self.ends
+        self.tactile_map = self._frame(self.ref_idx, self.t)["tactile"]
+        self.tactile_map[1] = 0.0
+        one = torch.ones(self.num_envs)
+        self.last_reward_terms = {"object_pos": 0.5 * one, "object_rot": 0.25 * one, "wrist_pos": 0.1 * one,
+                                  "wrist_rot": 0.2 * one, "hand_joints": torch.tensor([0.3, 0.7])}
+        self.last_terminations = {"object_pos": done & (torch.arange(self.num_envs) == 0)}
+        self._completion[done] = self.t[done].float() / 10
+        self.t[done] = 0  # the env resets and keeps running
+        return {}, torch.zeros(self.num_envs), done, {}
+
+    def reference_completion(self):
+        return self._completion.clone()
+
+
+def test_rollout_metrics_by_hand():
+    env = ScriptedEnv()
+    res = rollout(env, lambda obs: torch.zeros(env.num_envs, 27))
+    np.testing.assert_allclose(res.completion, [0.3, 0.5])
+    np.testing.assert_allclose(res.obj, [0.75, 0.75])
+    np.testing.assert_allclose(res.hand, [0.6, 1.0])
+    np.testing.assert_array_equal(res.steps, [3, 5])
+    assert res.termination == {"object_pos": 1}
+    # env 0: frames 2 (t=2 step, not done) -> identical maps -> r_tac = 1
+    assert res.agreement[0] == pytest.approx(1.0)
+    # env 1: frames t = 2, 3, 4 in contact, simulated map empty: r_tac = exp(-4 * E) with E > 0
+    from dextag.tactile import similarity_reward
+
+    ref = env._frame(torch.tensor([1]), torch.tensor([2]))["tactile"].reshape(1, 24, 32)
+    expected = float(similarity_reward(torch.zeros_like(ref), ref)[0])
+    assert expected < 1.0
+    assert res.agreement[1] == pytest.approx(expected)
+    assert [r["ref"] for r in res.rows()] == ["r0", "r1"]
+
+
+def test_rollout_needs_eval_mode():
+    with pytest.raises(DextagError, match="eval mode"):
+        rollout(ScriptedEnv(mode="train"), lambda obs: None)
+
+
+def test_mean_std_and_format():
+    assert mean_std([1.0, 3.0]) == (2.0, 1.0)
+    assert mean_std([1.0, math.nan, 3.0]) == (2.0, 1.0)
+    assert math.isnan(mean_std([])[0])
+    assert format_pm([0.875, 0.835, 0.915], scale=100) == "87.5 ± 3.3"
+    assert format_pm([math.nan]) == "–"
+    s = summarize([{"completion": 0.5, "obj": 1.0, "hand": 2.0, "agreement": math.nan},
+                   {"completion": 1.0, "obj": 1.0, "hand": 2.0, "agreement": 0.5}])
+    assert s["completion"]["mean"] == 0.75 and s["agreement"]["mean"] == 0.5
