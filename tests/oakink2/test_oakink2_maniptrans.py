@@ -102,7 +102,23 @@ def test_maniptrans_env_is_the_tracking_env_with_its_terms_and_schedule(pen):
     assert not any(k.startswith("reward/tactile") for k in log)
     assert log["reward/fingertip_weighted"] > 3.0 and log["reward/object_pos"] > 0.9  # holding the reference
     assert torch.isfinite(rew).all() and not done.any()
-    assert env.limits.object_pos < 0.02 / 0.343  # tightened after one training frame
+    assert torch.isinf(env.limits.object_pos).all()  # first 8 steps of an episode: no failure check
+    env.episode_length_buf[:] = 8
+    limits = env._limits_for_step()
+    assert (limits.object_pos < 0.02 / 0.343).all()  # tightened after training frames
     env.common_step_counter = 10**7
-    env.step(hold)
-    assert env.limits.object_pos == pytest.approx(0.02)
+    limits = env._limits_for_step()
+    assert torch.allclose(limits.object_pos, torch.tensor(0.02)) and limits.fingertip.shape == (2, 5)
+
+
+def test_failures_are_checked_only_after_8_steps(pen):
+    env = _env(pen, num_envs=2, length=14)
+    env.refs.object_pos[0, 3:, 0] += 0.10  # the reference object jumps 10 cm away at frame 3
+    steps = 0
+    for steps in range(1, 13):
+        hold = env._normalise(env.refs.frame(env.ref_idx, env.t + 1)["joint_pos"])
+        _, _, done, extras = env.step(hold)
+        if done.any():
+            break
+    assert steps == 9 and done.all() and not extras["time_outs"].any()  # first check after 8 running steps
+    assert extras["log"]["termination/object_pos"] == pytest.approx(1.0)

@@ -19,14 +19,15 @@ changes only what ManipTrans specifies:
 - **Termination schedule** ("exp_decay"): s(t) = (2e)^(-t/T) · 0.3 + 0.7 over training frames t
   (T = 3200 for the residual policy), thresholds object pos 0.02/0.343·s³ m, object rot
   30°/0.343·s³, tips (0.04, 0.045, 0.05, 0.06, 0.06)/0.7·s m — tightening from loose to exactly
-  2 cm / 30° / 4-6 cm. `ManipTransEnv.step` sets the env's limits from s before each step.
+  2 cm / 30° / 4-6 cm. Tracking failures (object, fingertips) are not checked in an episode's first
+  8 steps. `ManipTransEnv.step` sets the env's (per-env) limits before each step.
 - **One policy per trajectory** is the experiment's n = 1 (`dextag.eval.scaling`); RSI starts in the
   first 98 % of a sequence.
 
-Not reproduced (and why): the contact-miss termination (`contact_miss`, implemented and tested
-here) and the 8-step failure grace need a per-env termination hook that `TrackingEnv.step` does not
-expose; the gravity/friction physics curriculum needs per-world model edits in the sim backend;
-ManipTrans' velocity-tracking and power terms need joint torques that `SimState` does not carry.
+Not reproduced (and why): the contact-miss termination (`contact_miss`, implemented and tested here)
+needs a per-env termination hook that `TrackingEnv.step` does not expose; the gravity/friction physics
+curriculum needs per-world model edits in the sim backend; ManipTrans' velocity-tracking and power
+terms need joint torques that `SimState` does not carry.
 """
 
 from __future__ import annotations
@@ -77,6 +78,7 @@ class ManipTransSchedule:
     object_pos: float = 0.02  # m at s = 0.7
     object_rot_deg: float = 30.0  # deg at s = 0.7
     fingertip: tuple[float, ...] = (0.04, 0.045, 0.05, 0.06, 0.06)  # m at s = 0.7, thumb -> little
+    grace_steps: int = 8  # no tracking-failure check in an episode's first 8 steps
 
 
 def fingertip_weighted(fp: Tensor, ref: Tensor, weights=TIP_WEIGHTS, scales=TIP_SCALES) -> Tensor:
@@ -154,8 +156,20 @@ class ManipTransEnv(TrackingEnv):
         self.limits = scheduled_limits(self.common_step_counter, self._base_limits, self.schedule)
 
     def step(self, actions: Tensor):
-        self.limits = scheduled_limits(self.common_step_counter + 1, self._base_limits, self.schedule)
+        self.limits = self._limits_for_step()
         return super().step(actions)
+
+    def _limits_for_step(self) -> TerminationLimits:
+        """This step's limits: the schedule at the next training frame, per env, with no failure check in
+        an episode's first `grace_steps` steps (ManipTrans checks failures after 8 running steps)."""
+        limits = scheduled_limits(self.common_step_counter + 1, self._base_limits, self.schedule)
+        grace = (self.episode_length_buf + 1 <= self.schedule.grace_steps)[:, None]
+        inf = torch.tensor(float("inf"), device=self.device)
+        tips = torch.where(grace, inf, torch.tensor(limits.fingertip, device=self.device))
+        return dataclasses.replace(limits, fingertip=tips,
+                                   object_pos=torch.where(grace[:, 0], inf, torch.tensor(limits.object_pos, device=self.device)),
+                                   object_rot_deg=torch.where(grace[:, 0], inf,
+                                                              torch.tensor(limits.object_rot_deg, device=self.device)))
 
     def tip_forces(self, tactile_map: Tensor) -> Tensor:
         """(N,5) N: robot fingertip contact force = simulated sensor summed over each P_i."""
