@@ -166,10 +166,9 @@ class ManipTransEnv(TrackingEnv):
         grace = (self.episode_length_buf + 1 <= self.schedule.grace_steps)[:, None]
         inf = torch.tensor(float("inf"), device=self.device)
         tips = torch.where(grace, inf, torch.tensor(limits.fingertip, device=self.device))
-        return dataclasses.replace(limits, fingertip=tips,
-                                   object_pos=torch.where(grace[:, 0], inf, torch.tensor(limits.object_pos, device=self.device)),
-                                   object_rot_deg=torch.where(grace[:, 0], inf,
-                                                              torch.tensor(limits.object_rot_deg, device=self.device)))
+        per_env = lambda value: torch.where(grace[:, 0], inf, torch.tensor(value, device=self.device))  # noqa: E731
+        return dataclasses.replace(limits, fingertip=tips, object_pos=per_env(limits.object_pos),
+                                   object_rot_deg=per_env(limits.object_rot_deg))
 
     def tip_forces(self, tactile_map: Tensor) -> Tensor:
         """(N,5) N: robot fingertip contact force = simulated sensor summed over each P_i."""
