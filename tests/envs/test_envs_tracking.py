@@ -158,3 +158,14 @@ def test_observation_terms_are_relative_to_the_current_state(make_env, hold_refs
     torch.testing.assert_close(hist[:, -1, 54:], a1)  # newest step carries the action just taken
     torch.testing.assert_close(hist[:, -1, :27], env.state.qpos[:, :27])
     assert sum(d for _, d in STATE_TERMS) == 127
+
+
+def test_default_construction_builds_scene_backend_and_tactile_sensor(hold_refs):
+    pytest.importorskip("dextag.tactile.points")
+    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+
+    env = TrackingEnv(TrackingEnvConfig(num_envs=2, print_spec=False), hold_refs(m=1, length=10))
+    assert env.tactile.num_points > 500  # the packaged sample points
+    assert env.symmetry_axis is not None  # the pen
+    obs, rew, done, extras = env.step(env.reference_action())
+    assert obs["policy"].shape == (2, 951) and torch.isfinite(rew).all()

@@ -115,7 +115,10 @@ def apply_arm_joints(aug: Augmentation, arm_q: Tensor) -> Tensor:
     return out
 
 
-def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 8) -> Tensor:
+_ARM_CHAIN = []
+
+
+def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 4) -> Tensor:
     """Joint offset (n,7) rad that moves the palm by `wrist_shift` (n,3) m from arm joints `arm_q` (n,7).
 
     The yaw is exact through joint1; the shift/scale part of an augmentation moves the reference wrist by
@@ -126,7 +129,9 @@ def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 8) -> Tens
     from dextag.retarget.ik import ArmIKConfig, solve_arm
     from dextag.retarget.kinematics import ArmChain
 
-    chain = ArmChain.xarm7()
+    if not _ARM_CHAIN:
+        _ARM_CHAIN.append(ArmChain.xarm7())
+    chain = _ARM_CHAIN[0]
     q0 = arm_q.double()
     pos, rot, _, _ = chain.fk(q0)
     q, _, _ = solve_arm(chain, pos + wrist_shift.double(), rot, q0, cfg=ArmIKConfig(iters=iters, reg=1e-6))

@@ -20,7 +20,9 @@ changes only what ManipTrans specifies:
   (T = 3200 for the residual policy), thresholds object pos 0.02/0.343·s³ m, object rot
   30°/0.343·s³, tips (0.04, 0.045, 0.05, 0.06, 0.06)/0.7·s m — tightening from loose to exactly
   2 cm / 30° / 4-6 cm. Tracking failures (object, fingertips) are not checked in an episode's first
-  8 steps. `ManipTransEnv.step` sets the env's (per-env) limits before each step.
+  8 steps. `ManipTransEnv.step` sets the env's (per-env) limits before each training step. In eval
+  mode the env keeps the shared Trajectory Completion limits (the paper's), so both methods are scored
+  by the same criteria.
 - **One policy per trajectory** is the experiment's n = 1 (`dextag.eval.scaling`); RSI starts in the
   first 98 % of a sequence.
 
@@ -153,10 +155,12 @@ class ManipTransEnv(TrackingEnv):
                               "(object parts), found none")
         super().__init__(maniptrans_env_config(cfg), refs, **kwargs)
         self._base_limits = self.limits
-        self.limits = scheduled_limits(self.common_step_counter, self._base_limits, self.schedule)
+        if self.cfg.mode == "train":
+            self.limits = scheduled_limits(self.common_step_counter, self._base_limits, self.schedule)
 
     def step(self, actions: Tensor):
-        self.limits = self._limits_for_step()
+        if self.cfg.mode == "train":  # evaluation scores every method with the same (paper) limits
+            self.limits = self._limits_for_step()
         return super().step(actions)
 
     def _limits_for_step(self) -> TerminationLimits:
