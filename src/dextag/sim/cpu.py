@@ -89,10 +89,14 @@ class CpuBackend:
                                   torch.from_numpy(self._failed.copy()))
 
     # --- helpers -----------------------------------------------------------------------------------
-    def physics_step(self, ctrl: np.ndarray | None = None) -> None:
+    def poses(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Tactile inputs only (hand body pos/quat, object pos/quat), cheaper than `state()`."""
+        return self.readout.poses(_f32(self._sd))
+
+    def physics_step(self, ctrl: Tensor | None = None) -> None:
         """Bare physics (benchmark baseline): write ctrl, `substeps` mj_step, no read-out stage."""
         if ctrl is not None:
-            self._ctrl[:] = ctrl
+            self._ctrl[:] = ctrl.detach().numpy() if isinstance(ctrl, Tensor) else ctrl
         self.batch.step(nstep=self.substeps)
 
     def get_data(self, i: int) -> mujoco.MjData:

@@ -72,6 +72,12 @@ class Readout:
         a, b = self.sim.sensor[key]
         return sd[:, a:b]
 
+    def poses(self, sensordata: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """The tactile sensor's inputs only: hand_body_pos (N,B,3), hand_body_quat (N,B,4), object pos/quat."""
+        sd = sensordata.to(dtype=torch.float32, device=self.device)
+        hand = sd[:, self.hand].reshape(sd.shape[0], self.num_hand_bodies, 7)
+        return hand[..., :3], hand[..., 3:], self._get(sd, "object_pos"), self._get(sd, "object_quat")
+
     def state(self, qpos: Tensor, qvel: Tensor, sensordata: Tensor, failed: Tensor | None = None) -> SimState:
         """qpos (N,nq), qvel (N,nv), sensordata (N,nsensordata) any float dtype; failed (N,) bool or None."""
         f32 = dict(dtype=torch.float32, device=self.device)

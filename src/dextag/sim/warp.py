@@ -152,6 +152,10 @@ class WarpBackend:
         # clones: the warp buffers are overwritten in place by the next step
         return self.readout.state(self._qpos.clone(), self._qvel.clone(), self._sd.clone(), self._failed.clone())
 
+    def poses(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Tactile inputs only (hand body pos/quat, object pos/quat), cheaper than `state()`."""
+        return tuple(t.clone() for t in self.readout.poses(self._sd))  # type: ignore[return-value]
+
     def physics_step(self, ctrl: Tensor | None = None) -> None:
         """The control step alone (benchmark baseline): write ctrl, run the substeps, no read-out."""
         if ctrl is not None:

@@ -5,8 +5,9 @@ normal force is `stiffness Â· penetration` (2000 N/m) where penetration = max(âˆ
 pixel reports the MEAN force of the points assigned to it (pixels without points read 0).
 
 Kernel/adapter split: `TactileSensor.update` is pure batched torch on poses given by the sim backend; it keeps
-no history. Culling: a (env, body) pair is evaluated only when the body's bounding sphere (of its sample
-points) overlaps the object's bounding sphere; the points of other pairs read 0 N without an SDF query.
+no history. Culling: each body's points are split into patches of <= 32 nearby points; an (env, patch) pair
+is evaluated only when the patch's bounding sphere overlaps the object's bounding sphere (the object's parts
+in one sphere); the points of other pairs read 0 N without an SDF query.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import torch
 from torch import Tensor
 
 from dextag.constants import TACTILE_COLS, TACTILE_PIXELS, TACTILE_ROWS, TACTILE_STIFFNESS
-from dextag.geometry import quat_to_mat
+from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_to_mat
 from dextag.tactile.sdf import bounding_sphere, compile_parts, object_sdf
 
 
@@ -43,11 +44,11 @@ class TactileSensor:
     object_spec: an `ObjectSpec` (uses `.parts`) or a list of `Part`s, object frame.
     body_names: the order of bodies in `update`'s `body_pos/body_quat` (B,). Default: the distinct
         `points.body` in order of first appearance (`self.body_names`). Every point's body must be listed.
-    stiffness: N/m.  margin: m, added to the culling spheres' radii.
+    stiffness: N/m.  margin: m, added to the culling spheres' radii.  patch_size: points per culling patch.
     """
 
     def __init__(self, points: Any, object_spec: Any, body_names: Sequence[str] | None = None,
-                 stiffness: float = TACTILE_STIFFNESS, margin: float = 0.002,
+                 stiffness: float = TACTILE_STIFFNESS, margin: float = 0.002, patch_size: int = 32,
                  device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32):
         bodies = [str(b) for b in np.asarray(points.body).reshape(-1)]
         pos = np.asarray(points.pos, dtype=np.float64).reshape(-1, 3)
@@ -76,28 +77,33 @@ class TactileSensor:
         self.pixel_inv_count = torch.as_tensor(np.where(count > 0, 1.0 / np.maximum(count, 1), 0.0), dtype=dtype,
                                                device=device)
 
-        # culling spheres: per body (its points, body frame) and for the object (its parts, object frame)
-        B = len(self.body_names)
-        centers, radii = np.zeros((B, 3)), np.zeros(B)
-        for b in range(B):
-            sel = pos[body_idx == b]
-            if len(sel):
-                centers[b] = sel.mean(axis=0)
-                radii[b] = np.linalg.norm(sel - centers[b], axis=1).max()
-        self.body_center = torch.as_tensor(centers, dtype=dtype, device=device)
-        self.body_radius = torch.as_tensor(radii + margin, dtype=dtype, device=device)
+        # culling: points are grouped into patches of <= patch_size points of one body (split along the
+        # body's longest point axis); a patch has a bounding sphere, the object one for all its parts
+        patches = _make_patches(pos, body_idx, patch_size)
+        q = len(patches)
+        c_max = max(len(ix) for ix in patches)
+        pts = np.zeros((q, c_max, 3))
+        index = np.full((q, c_max), self.num_points, dtype=np.int64)  # padding -> a dummy column P
+        centers, radii, pbody = np.zeros((q, 3)), np.zeros(q), np.zeros(q, dtype=np.int64)
+        for k, ix in enumerate(patches):
+            pts[k, : len(ix)] = pos[ix]
+            pts[k, len(ix):] = pos[ix[0]]
+            index[k, : len(ix)] = ix
+            centers[k] = (pos[ix].min(axis=0) + pos[ix].max(axis=0)) / 2
+            radii[k] = np.linalg.norm(pos[ix] - centers[k], axis=1).max()
+            pbody[k] = body_idx[ix[0]]
+        self.patch_points = torch.as_tensor(pts, dtype=dtype, device=device)  # (Q,C,3) body frame
+        self.patch_index = torch.as_tensor(index, device=device)  # (Q,C) flat point index, P = padding
+        self.patch_body = torch.as_tensor(pbody, device=device)  # (Q,)
+        self.patch_center = torch.as_tensor(centers, dtype=dtype, device=device)  # (Q,3) body frame
+        self.patch_radius = torch.as_tensor(radii + margin, dtype=dtype, device=device)  # (Q,)
+        self.pixel_of_index = torch.cat([self.point_pixel, torch.zeros(1, dtype=torch.long, device=device)])
+        self.valid_of_index = torch.cat([torch.ones(self.num_points, dtype=dtype, device=device),
+                                         torch.zeros(1, dtype=dtype, device=device)])
         parts = getattr(object_spec, "parts", object_spec)
         self.parts = compile_parts(parts, device, dtype)
         c, r = bounding_sphere(self.parts)
         self.object_center, self.object_radius = c.to(device, dtype), float(r)
-
-    def relative_frames(self, body_pos: Tensor, body_quat: Tensor, obj_pos: Tensor, obj_quat: Tensor
-                        ) -> tuple[Tensor, Tensor]:
-        """Body frames in the object frame: rotation (N,B,3,3) and origin (N,B,3) m."""
-        r_obj_t = quat_to_mat(obj_quat).transpose(-1, -2)  # (N,3,3) world -> object
-        rot = r_obj_t[:, None] @ quat_to_mat(body_quat)  # (N,B,3,3) body -> object
-        origin = ((body_pos - obj_pos[:, None]).unsqueeze(-2) @ r_obj_t[:, None].transpose(-1, -2)).squeeze(-2)
-        return rot, origin
 
     def update(self, body_pos: Tensor, body_quat: Tensor, obj_pos: Tensor, obj_quat: Tensor) -> TactileData:
         """body_pos (N,B,3) m world, body_quat (N,B,4) wxyz world, obj_pos (N,3), obj_quat (N,4) -> TactileData."""
@@ -105,22 +111,53 @@ class TactileSensor:
         if body_pos.shape[1:] != (len(self.body_names), 3):
             raise ValueError(f"TactileSensor.update: expected body_pos (N, {len(self.body_names)}, 3), found "
                              f"{tuple(body_pos.shape)}")
-        rot, origin = self.relative_frames(body_pos.to(self.dtype), body_quat.to(self.dtype),
-                                           obj_pos.to(self.dtype), obj_quat.to(self.dtype))
-        center = origin + (rot @ self.body_center[None, :, :, None]).squeeze(-1)  # (N,B,3) object frame
-        active = (center - self.object_center).norm(dim=-1) < self.body_radius + self.object_radius  # (N,B)
+        dt = self.dtype
+        body_pos, body_quat = body_pos.to(dt), body_quat.to(dt)
+        obj_pos, obj_quat = obj_pos.to(dt), obj_quat.to(dt)
+        # culling in the world frame: patch spheres vs the object's sphere, no rotation matrices for all pairs
+        patch_pos, patch_quat = body_pos[:, self.patch_body], body_quat[:, self.patch_body]  # (N,Q,3), (N,Q,4)
+        center = patch_pos + quat_apply(patch_quat, self.patch_center.expand_as(patch_pos))  # (N,Q,3)
+        obj_center = obj_pos + quat_apply(obj_quat, self.object_center.expand_as(obj_pos))  # (N,3)
+        gap2 = (center - obj_center[:, None]).square().sum(-1)
+        active = gap2 < (self.patch_radius + self.object_radius).square()  # (N,Q)
 
-        force = torch.zeros(n, self.num_points, dtype=self.dtype, device=self.device)
-        env, pt = active[:, self.point_body].nonzero(as_tuple=True)  # (M,) pairs that need an SDF query
+        force = torch.zeros(n, self.num_points + 1, dtype=dt, device=self.device)
+        summed = torch.zeros(n * TACTILE_PIXELS, dtype=dt, device=self.device)
+        env, patch = active.nonzero(as_tuple=True)  # (K,) (env, patch) pairs that need an SDF query
         if env.numel():
-            b = self.point_body[pt]
-            p_obj = origin[env, b] + (rot[env, b] @ self.point_pos[pt, :, None]).squeeze(-1)  # (M,3)
-            depth = (-object_sdf(self.parts, p_obj)).clamp_min(0.0)
-            force[env, pt] = self.stiffness * depth
-        return TactileData(force=force, map=self.pixel_map(force))
+            q_inv = quat_conj(obj_quat[env])  # (K,4) world -> object
+            rot = quat_to_mat(quat_mul(q_inv, patch_quat[env, patch]))  # (K,3,3) body -> object
+            origin = quat_apply(q_inv, patch_pos[env, patch] - obj_pos[env])  # (K,3) body origin, object frame
+            p_obj = torch.baddbmm(origin.unsqueeze(1), self.patch_points[patch], rot.transpose(1, 2))  # (K,C,3)
+            f = self.stiffness * (-object_sdf(self.parts, p_obj)).clamp_min(0.0)  # (K,C) N
+            idx = self.patch_index[patch]  # (K,C)
+            f = f * self.valid_of_index[idx]  # padded slots read 0
+            force[env[:, None], idx] = f
+            summed.index_add_(0, (env[:, None] * TACTILE_PIXELS + self.pixel_of_index[idx]).reshape(-1), f.reshape(-1))
+        pixel_map = summed.reshape(n, TACTILE_PIXELS) * self.pixel_inv_count
+        return TactileData(force=force[:, : self.num_points], map=pixel_map.reshape(n, TACTILE_ROWS, TACTILE_COLS))
 
     def pixel_map(self, force: Tensor) -> Tensor:
         """(N,P) N -> (N,24,32) N: mean force of each pixel's points."""
         summed = torch.zeros(force.shape[0], TACTILE_PIXELS, dtype=force.dtype, device=force.device)
         summed.index_add_(1, self.point_pixel, force)
         return (summed * self.pixel_inv_count).reshape(-1, TACTILE_ROWS, TACTILE_COLS)
+
+
+def _make_patches(pos: np.ndarray, body_idx: np.ndarray, size: int) -> list[np.ndarray]:
+    """Point-index groups of <= size points, each within one body, split recursively along the longest extent."""
+    out: list[np.ndarray] = []
+
+    def split(ix: np.ndarray) -> None:
+        if len(ix) <= size:
+            out.append(ix)
+            return
+        ext = pos[ix].max(axis=0) - pos[ix].min(axis=0)
+        order = ix[np.argsort(pos[ix, int(np.argmax(ext))], kind="stable")]
+        half = len(order) // 2
+        split(order[:half])
+        split(order[half:])
+
+    for b in np.unique(body_idx):
+        split(np.flatnonzero(body_idx == b))
+    return out

@@ -1,0 +1,148 @@
+"""`dextag bench sim`: control steps/s of bare physics, + tactile, + full read-out, measured in one run.
+
+    dextag bench sim --envs 256,1024 --backend cpu [--substeps 4] [--object pen] [--steps 60] [--rounds 3]
+
+Phases (each a block of `--steps` control steps, the blocks interleaved for `--rounds` rounds, the median
+rate of each phase reported, so load changes on a shared machine hit all phases alike):
+- physics: write ctrl, `substeps` physics steps (no read-out stage);
+- tactile: `Backend.step` + the tactile sensor's pose inputs + `TactileSensor.update`;
+- full: `Backend.step` + `Backend.state()` (the whole `SimState`) + `TactileSensor.update`.
+Steps = control steps summed over worlds. Controls: the home pose plus uniform noise (±0.05 rad arm,
+±0.4 rad hand), 8 pre-drawn sets cycled. One JSON line per world count (the last one is the last count),
+each appended to BENCHMARKS.md through `dextag.utils.bench.record`.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import tyro
+
+from dextag.constants import CONTROL_SUBSTEPS, N_ARM_JOINTS
+from dextag.errors import DextagError
+from dextag.utils.bench import record
+
+
+@dataclass
+class Args:
+    """Benchmark the simulation backends."""
+
+    envs: str = "256,1024"  # comma-separated world counts
+    backend: str = "cpu"  # cpu | warp
+    substeps: int = CONTROL_SUBSTEPS  # physics steps per control step (the env's default)
+    object: str = "pen"
+    steps: int = 40  # control steps per phase block
+    rounds: int = 3  # interleaved (physics, tactile, full) rounds
+    warmup: int = 20  # control steps before timing
+    threads: int = 0  # CPU threads for mujoco.batch (0 = all cores)
+    torch_threads: int = 1  # torch intra-op threads; >1 contends with mujoco's pool on small CPUs
+    cull: bool = True  # bounding-sphere culling in the tactile sensor (False: every point queried)
+    seed: int = 0
+    record: bool = True  # append to BENCHMARKS.md
+
+
+def _scene(obj_name: str):
+    from dextag.assets.objects import get_object
+    from dextag.assets.scene import build_scene
+
+    obj = get_object(obj_name)
+    return build_scene(obj), obj
+
+
+def _points(sim, seed: int):
+    """The packaged tactile sample points, or (until they exist) a same-size stand-in on the hand geoms."""
+    try:
+        from dextag.tactile.points import tactile_points
+
+        return tactile_points(), "tactile.points"
+    except ImportError:
+        from dextag.sim.bench_points import standin_points
+
+        return standin_points(sim, seed=seed), "standin"
+
+
+def _rate(fn, n_steps: int, num_envs: int, sync) -> float:
+    t0 = time.perf_counter()
+    for k in range(n_steps):
+        fn(k)
+    sync()
+    return n_steps * num_envs / (time.perf_counter() - t0)
+
+
+def bench_one(args: Args, num_envs: int) -> dict:
+    from dextag.sim import make_backend
+    from dextag.sim.model import prepare_model
+    from dextag.tactile.sensor import TactileSensor
+
+    spec, obj = _scene(args.object)
+    sim = prepare_model(spec)
+    kw = {"nthread": args.threads} if args.backend == "cpu" else {}
+    backend = make_backend(args.backend, sim, num_envs, args.substeps, object_parts=obj.parts, **kw)
+    points, source = _points(sim, args.seed)
+    sensor = TactileSensor(points, obj, body_names=backend.hand_body_names, device=backend.device,
+                           margin=0.002 if args.cull else 1e3)
+    rng = np.random.default_rng(args.seed)
+    home = sim.model.key_ctrl[0] if sim.model.nkey else np.zeros(sim.nu)
+    lo, hi = sim.model.actuator_ctrlrange[:, 0], sim.model.actuator_ctrlrange[:, 1]
+    noise = np.r_[np.full(N_ARM_JOINTS, 0.05), np.full(sim.nu - N_ARM_JOINTS, 0.4)]
+    ctrls = [torch.tensor(np.clip(home + rng.uniform(-noise, noise, (num_envs, sim.nu)), lo, hi),
+                          dtype=torch.float32, device=backend.device) for _ in range(8)]
+    sync = getattr(backend, "synchronize", lambda: None)
+    active = []
+
+    def physics(k):
+        backend.physics_step(ctrls[k % 8])
+
+    def tactile(k):
+        backend.step(ctrls[k % 8])
+        data = sensor.update(*backend.poses())
+        if k == 0:
+            active.append(float((data.force > 0).any(dim=1).float().mean()))
+
+    def full(k):
+        backend.step(ctrls[k % 8])
+        s = backend.state()
+        sensor.update(s.hand_body_pos, s.hand_body_quat, s.object_pos, s.object_quat)
+
+    for k in range(args.warmup):
+        full(k)
+    rates: dict[str, list[float]] = {"physics": [], "tactile": [], "full": []}
+    for _ in range(args.rounds):
+        for name, fn in (("physics", physics), ("tactile", tactile), ("full", full)):
+            rates[name].append(_rate(fn, args.steps, num_envs, sync))
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    bad = int(backend.state().bad.sum())
+    return {
+        "backend": args.backend, "envs": num_envs, "substeps": args.substeps,
+        "physics_steps_per_s": round(med["physics"], 1),
+        "tactile_steps_per_s": round(med["tactile"], 1),
+        "full_steps_per_s": round(med["full"], 1),
+        "tactile_over_physics": round(med["tactile"] / med["physics"], 3),
+        "full_over_physics": round(med["full"] / med["physics"], 3),
+        "physics_substeps_per_s": round(med["physics"] * args.substeps, 1),
+        "object": args.object, "tactile_points": int(sensor.num_points), "points_source": source,
+        "cull": args.cull, "worlds_touching": round(statistics.mean(active), 3) if active else 0.0,
+        "threads": getattr(backend, "nthread", None), "torch_threads": torch.get_num_threads(), "device": str(backend.device), "bad_worlds": bad,
+        "rounds": {k: [round(x, 1) for x in v] for k, v in rates.items()},
+    }
+
+
+def main(argv: list[str]) -> int:
+    args = tyro.cli(Args, args=argv)
+    if args.backend not in ("cpu", "warp"):
+        raise DextagError(f"bench sim:--backend: expected cpu or warp, found {args.backend!r}")
+    try:
+        counts = [int(x) for x in args.envs.split(",") if x.strip()]
+    except ValueError:
+        raise DextagError(f"bench sim:--envs: expected comma-separated integers, found {args.envs!r}") from None
+    if not counts or min(counts) < 1 or args.steps < 1 or args.rounds < 1 or args.substeps < 1:
+        raise DextagError(f"bench sim: expected positive --envs/--steps/--rounds/--substeps, found {args}")
+    if args.torch_threads > 0:
+        torch.set_num_threads(args.torch_threads)
+    for n in counts:
+        record("sim", bench_one(args, n), append=args.record)
+    return 0
