@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 from dextag.geometry import axis_angle_to_quat, mat_to_quat, quat_to_mat
-from dextag.synth.grasp import (Grasp, GraspTemplate, HandGeometry, _project_to_offset, _rot_between, contact_ik,
+from dextag.synth.grasp import (Grasp, GraspTemplate, HandGeometry, _project_to_offset, _rot_between, _sdf_and_normal,
+                                contact_ik,
                                 hand_object_gaps, release_penetrating,
                                 posture, synthesize_grasp)
 from dextag.synth.human_hand import HumanHand
@@ -264,7 +265,7 @@ class DemoScripter:
         held_t = torch.zeros(n, 5, dtype=torch.bool)
         held_t[:, torch.as_tensor(both)] = True
         q_re, _ = contact_ik(self.hand, self.geom, obj, torch.as_tensor(q_lin), torch.as_tensor(rel_p), rel_r, tgt_palm,
-                             held_t, iters=8)
+                             held_t, iters=20)
         op = wp + np.einsum("tij,tj->ti", wr, rel_p)
         orr = wr @ rel_r.numpy()
         add(wp, wr, q_re.numpy(), op, orr, "reorient", True, both)
@@ -416,5 +417,65 @@ class DemoScripter:
                                   iters=5)
             q = q.clone()
             q[near] = release_penetrating(self.hand, self.geom, self.obj, q_new, rel_p[near], rel_r[near])
+        lifted = torch.as_tensor(m.attached) & held.any(1)
+        rel_p = self._keep_support(q, rel_p, rel_r, lifted)
+        q, rel_p, rel_r = self._hold_unsupported(q, rel_p, rel_r, lifted)
         m.q = q.numpy()
+        m.object_rot[m.attached] = (wr @ rel_r)[torch.as_tensor(m.attached)].numpy()
+        att = torch.as_tensor(m.attached)
+        m.object_pos[m.attached] = (wp + (wr @ rel_p[..., None]).squeeze(-1))[att].numpy()
         return m
+
+    def _support_count(self, q: Tensor, rel_p: Tensor, rel_r: Tensor, touch: float = 0.0005) -> Tensor:
+        eye = torch.eye(3, dtype=F64).expand(len(q), 3, 3)
+        cap_gap, palm_gap = hand_object_gaps(self.hand, self.geom, self.obj, q, torch.zeros_like(rel_p), eye, rel_p,
+                                             rel_r)
+        from dextag.synth.grasp import finger_contact_gap
+
+        per, palm = finger_contact_gap(self.geom, cap_gap, palm_gap)
+        return (per < touch).sum(1) + (palm < touch).long()
+
+    def _hold_unsupported(self, q: Tensor, rel_p: Tensor, rel_r: Tensor, lifted: Tensor):
+        """Frames still held by < 2 parts repeat the hand-object configuration of the nearest supported frame."""
+        bad = lifted & (self._support_count(q, rel_p, rel_r) < 2)
+        good = (lifted & ~bad).nonzero().squeeze(1)
+        if not bad.any() or len(good) == 0:
+            return q, rel_p, rel_r
+        q, rel_p, rel_r = q.clone(), rel_p.clone(), rel_r.clone()
+        for i in bad.nonzero().squeeze(1).tolist():
+            j = int(good[(good - i).abs().argmin()])
+            q[i], rel_p[i], rel_r[i] = q[j], rel_p[j], rel_r[j]
+        return q, rel_p, rel_r
+
+    def _keep_support(self, q: Tensor, rel_p: Tensor, rel_r: Tensor, lifted: Tensor, touch: float = 0.0005) -> Tensor:
+        """Where a held object touches fewer than 2 hand parts, slide it (palm frame) onto the nearest free finger."""
+        eye = torch.eye(3, dtype=F64).expand(len(q), 3, 3)
+        zero = torch.zeros(len(q), 3, dtype=F64)
+        fingers = torch.as_tensor(self.geom.cap_body)
+        from dextag.synth.grasp import finger_of_body
+
+        fing = finger_of_body(fingers)
+        rel_p = rel_p.clone()
+        for _ in range(3):
+            cap_gap, palm_gap = hand_object_gaps(self.hand, self.geom, self.obj, q, zero, eye, rel_p, rel_r)
+            per = torch.stack([cap_gap[:, fing == f].amin(1) for f in range(5)], 1)
+            n_touch = (per < touch).sum(1) + (palm_gap.amin(1) < touch).long()
+            bad = lifted & (n_touch < 2)
+            if not bad.any():
+                break
+            for i in bad.nonzero().squeeze(1).tolist():
+                free = torch.where(per[i] < touch, torch.full_like(per[i], np.inf), per[i])
+                f = int(free.argmin())
+                samples = (fing == f).nonzero().squeeze(1)
+                s_i = samples[cap_gap[i, samples].argmin()]
+                fk = self.hand.chain.fk(q[i:i + 1])
+                b = int(self.geom.cap_body[s_i])
+                p = fk.link_pos.reshape(20, 3)[b - 1] + fk.link_rot.reshape(20, 3, 3)[b - 1] @ self.geom.cap_pos[s_i]
+                p_obj = (p - rel_p[i]) @ rel_r[i]
+                _, nrm = _sdf_and_normal(self.obj, p_obj[None])
+                trial = rel_p[i] + rel_r[i] @ nrm[0] * (float(free[f]) + touch)
+                cg, pg = hand_object_gaps(self.hand, self.geom, self.obj, q[i:i + 1], zero[:1], eye[:1], trial[None],
+                                          rel_r[i:i + 1])
+                if float(torch.minimum(cg.amin(), pg.amin())) >= -0.0025:  # never trade support for penetration
+                    rel_p[i] = trial
+        return rel_p
