@@ -169,3 +169,11 @@ def test_default_construction_builds_scene_backend_and_tactile_sensor(hold_refs)
     assert env.symmetry_axis is not None  # the pen
     obs, rew, done, extras = env.step(env.reference_action())
     assert obs["policy"].shape == (2, 951) and torch.isfinite(rew).all()
+
+
+def test_extra_termination_hook(make_env, hold_refs):
+    env = make_env(hold_refs(m=1, length=20), num_envs=3, mode="eval")
+    env.extra_terminations = lambda s, target, terms: {"custom": torch.tensor([False, True, False])}
+    _, _, done, extras = env.step(env.reference_action())
+    assert done.tolist() == [False, True, False]
+    assert extras["log"]["termination/custom"] == pytest.approx(1.0)

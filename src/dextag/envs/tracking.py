@@ -201,6 +201,7 @@ class TrackingEnv(VecEnv):
         reward = torch.nan_to_num(R.weighted_sum(terms, self.weights), nan=0.0, posinf=0.0, neginf=0.0)
         reasons = TERM.compute_terminations(s, target["fingertip_world"], target["object_pos"], target["object_quat"],
                                             self.limits, self.common_step_counter, self.symmetry_axis)
+        reasons.update(self.extra_terminations(s, target, terms))
         terminated = TERM.any_termination(reasons)
         self.last_reward_terms, self.last_terminations = terms, reasons  # (N,) each: replay and evaluation
         time_out = (self.t >= self.refs.lengths[self.ref_idx] - 1) & ~terminated
@@ -276,6 +277,14 @@ class TrackingEnv(VecEnv):
         self.history[ids] = step[:, None, :].expand(n_ids, CRITIC_HISTORY, HISTORY_STEP_DIM)
 
     # --- pieces ---------------------------------------------------------------------------------
+
+    def extra_terminations(self, s, target: dict[str, Tensor], terms: dict[str, Tensor]) -> dict[str, Tensor]:
+        """Hook for configurations of this env (e.g. `envs.maniptrans`): more `{reason: (N,) bool}`.
+
+        Called every step after the standard tests with the sim state, the augmented targets of the
+        current frame and the unweighted reward terms; the default adds nothing.
+        """
+        return {}
 
     def reference_action(self) -> Tensor:
         """(N,27) the action that commands the next (augmented) reference joints: open-loop replay.
