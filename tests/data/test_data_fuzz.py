@@ -119,3 +119,21 @@ def test_validator_wrong_types(tmp_path, dataset_bytes, field, kind):
                 g.create_dataset(field, shape=(0,), dtype="f8")
     problems = validate_file(str(path))
     assert problems and all(p.startswith(f"{path}:") and "\n" not in p for p in problems)
+
+
+@FUZZ
+@given(field=st.sampled_from(["t", "wrist_pos", "wrist_quat", "fingertip_pos", "tactile", "tactile_raw", "object_pos",
+                              "phase", "hand_qpos", "fps", "object", "demo_id", "source"]),
+       value=st.one_of(junk, st.integers(0, 3).map(lambda n: np.zeros((n, 3))),
+                       st.sampled_from([np.full((8, 3), np.nan), np.zeros((8, 24, 32), np.int64), np.array(["a"] * 8)])))
+def test_writer_wrong_python_values(tmp_path, field, value):
+    demo = example_demo("a", T=8)
+    setattr(demo, field, value)
+    (tmp_path / "w.h5").unlink(missing_ok=True)  # tmp_path is shared by the examples
+    try:
+        write_dataset(tmp_path / "w.h5", [demo])
+    except DextagError as err:
+        assert all(line.startswith(str(tmp_path / "w.h5")) for line in str(err).splitlines())
+        assert not (tmp_path / "w.h5").exists()
+    else:
+        assert validate_file(str(tmp_path / "w.h5")) == []

@@ -70,3 +70,17 @@ def test_schema_layout_on_disk(tmp_path):
         assert f.attrs["schema_version"] == 1 and f.attrs["format"] == "dextag-demos"
         assert f["demos/a"].attrs["object"] == "pen"
         assert f["demos/a/tactile"].shape[1:] == (24, 32)
+
+
+def test_writer_reports_bad_python_values(tmp_path):
+    demo = example_demo()
+    demo.fps = "fast"
+    demo.wrist_pos = demo.wrist_pos.tolist()  # lists are accepted and converted
+    demo.extras["note"] = np.array(["text"])
+    demo.object_pos = [[0.0, 0.0, 0.0], [1.0]]  # ragged
+    with pytest.raises(ValidationError) as err:
+        write_dataset(tmp_path / "d.h5", [demo])
+    text = str(err.value)
+    assert "@fps: expected a positive number" in text and "extras/note" in text and "wrist_pos" not in text
+    assert "object_pos: expected shape (40,3), found list" in text
+    assert list(tmp_path.iterdir()) == []

@@ -16,12 +16,12 @@ BUILTIN_OBJECTS = ("pen", "hammer", "cup", "spoon", "stick")  # = dextag.assets.
 KINDS = ("builtin", "mesh", "primitive")
 
 
-def default_catalogue(objects: Iterable[str]) -> dict[str, dict]:
+def default_catalogue(objects: Iterable[str], where: str = "catalogue") -> dict[str, dict]:
     """Builtin entries for `objects`; raises `DextagError` for a name that is not a builtin object."""
     objects = set(objects)
     unknown = sorted(objects - set(BUILTIN_OBJECTS))
     if unknown:
-        raise DextagError(f"catalogue: expected objects in {', '.join(BUILTIN_OBJECTS)} (or a --catalogue file), "
+        raise DextagError(f"{where}: expected objects in {', '.join(BUILTIN_OBJECTS)} (or a --catalogue file), "
                           f"found {', '.join(unknown)}")
     return {name: {"kind": "builtin"} for name in sorted(objects)}
 

@@ -19,7 +19,7 @@ import numpy as np
 from dextag.data.catalogue import check_catalogue, default_catalogue
 from dextag.data.demo import FIELDS, SCHEMA_VERSION, UNITS, Demo
 from dextag.data.layout import GloveLayout, load_layout
-from dextag.data.validate import FORMAT, check_background, check_demo
+from dextag.data.validate import FORMAT, check_background, check_demo, short
 from dextag.errors import DextagError, ValidationError
 from dextag.utils.atomic import atomic_path
 
@@ -31,25 +31,31 @@ H5_ERRORS = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError,
 def _canonical(demo: Demo) -> dict[str, np.ndarray]:
     """The demo's arrays in the schema dtypes (lossless for float32 -> float64; ints -> int8 phase)."""
     out = {}
-    for name, arr in demo.arrays().items():
-        arr = np.asarray(arr)
+    for name, value in demo.arrays().items():
+        try:
+            arr = np.asarray(value)
+        except (ValueError, TypeError):  # ragged nested lists: reported by the shape rule
+            out[name] = value
+            continue
         dtype = np.dtype(FIELDS[name][1])
-        if arr.dtype.kind in "biuf" and (dtype.kind == "f" or np.array_equal(arr, arr.astype(dtype))):
-            arr = arr.astype(dtype, copy=False)
+        with np.errstate(over="ignore", invalid="ignore"):  # out-of-range values are reported, not warned
+            if arr.dtype.kind in "biuf" and (dtype.kind == "f" or np.array_equal(arr, arr.astype(dtype))):
+                arr = arr.astype(dtype, copy=False)
         out[name] = arr
     return out
 
 
 def _demo_attrs(demo: Demo) -> dict:
-    return {"object": demo.object, "source": demo.source, "fps": float(demo.fps), "schema_version": SCHEMA_VERSION,
+    fps = float(demo.fps) if isinstance(demo.fps, (int, float, np.number)) else demo.fps  # a bad one is reported
+    return {"object": demo.object, "source": demo.source, "fps": fps, "schema_version": SCHEMA_VERSION,
             "units": json.dumps(UNITS)}
 
 
 def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where: str, taken=()) -> list[str]:
     problems, seen = [], set(taken)
-    for demo in demos:
+    for k, demo in enumerate(demos):
         if not isinstance(demo.demo_id, str) or not DEMO_ID.match(demo.demo_id):
-            problems.append(f"{where}:{demo.demo_id}: expected a demo id of letters, digits, '_.-', found {demo.demo_id!r}")
+            problems.append(f"{where}:demos[{k}]: expected a demo id of letters, digits, '_.-', found {short(demo.demo_id)}")
             continue
         if demo.demo_id in seen:
             problems.append(f"{where}:{demo.demo_id}: expected unique demo ids, found a duplicate")
@@ -100,7 +106,10 @@ def write_dataset(path: str | Path, demos: Iterable[Demo], background: np.ndarra
     Raises `ValidationError` (every problem) before anything is written.
     """
     path, demos, layout = Path(path), list(demos), layout or load_layout()
-    catalogue = default_catalogue(d.object for d in demos) if catalogue is None else dict(catalogue)
+    if catalogue is None:
+        catalogue = default_catalogue((d.object for d in demos if isinstance(d.object, str) and d.object),
+                                      f"{path}:/catalogue")
+    catalogue = dict(catalogue)
     problems = check_catalogue(catalogue, f"{path}:/catalogue")
     problems += _check_demos(demos, catalogue, layout, str(path))
     if background is not None:
@@ -123,8 +132,8 @@ def append_demos(path: str | Path, demos: Iterable[Demo], catalogue: dict | None
     path, demos, layout = Path(path), list(demos), load_layout()
     ds = open_dataset(path)
     merged = dict(ds.catalogue)
-    merged.update(catalogue or {o: s for o, s in default_catalogue(
-        d.object for d in demos if d.object not in ds.catalogue).items()})
+    new_objects = {d.object for d in demos if isinstance(d.object, str) and d.object and d.object not in ds.catalogue}
+    merged.update(catalogue if catalogue is not None else default_catalogue(new_objects, f"{path}:/catalogue"))
     problems = check_catalogue(merged, f"{path}:/catalogue")
     problems += _check_demos(demos, merged, layout, str(path), taken=ds.demo_ids)
     if background is not None:

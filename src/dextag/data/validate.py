@@ -22,20 +22,28 @@ def _shape_str(shape) -> str:
     return "(" + ",".join(str(s) for s in shape) + ")"
 
 
+def short(value: object, n: int = 60) -> str:
+    """A one-line, bounded repr of a found value for error messages."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _check_attrs(attrs: Mapping, where: str, catalogue: Mapping | None) -> list[str]:
     problems = []
     for key in ATTRS:
         if key not in attrs:
             problems.append(f"{where}/@{key}: expected an attribute, found none")
     obj, fps = attrs.get("object"), attrs.get("fps")
-    if "object" in attrs and not isinstance(obj, str):
-        problems.append(f"{where}/@object: expected a string, found {type(obj).__name__}")
-    elif isinstance(obj, str) and catalogue is not None and obj not in catalogue:
+    for key in ("object", "source"):
+        if key in attrs and not (isinstance(attrs[key], str) and attrs[key]):
+            problems.append(f"{where}/@{key}: expected a non-empty string, found {short(attrs[key])}")
+    if isinstance(obj, str) and obj and catalogue is not None and obj not in catalogue:
         problems.append(f"{where}/@object: expected an object of the catalogue ({', '.join(sorted(catalogue)) or 'empty'}), found {obj!r}")
-    if "fps" in attrs and not (isinstance(fps, (int, float, np.number)) and np.isfinite(fps) and fps > 0):
-        problems.append(f"{where}/@fps: expected a positive number, found {fps!r}")
+    if "fps" in attrs and not (isinstance(fps, (int, float, np.number)) and not isinstance(fps, bool)
+                               and np.isfinite(fps) and fps > 0):
+        problems.append(f"{where}/@fps: expected a positive number, found {short(fps)}")
     if "schema_version" in attrs and attrs["schema_version"] != SCHEMA_VERSION:
-        problems.append(f"{where}/@schema_version: expected {SCHEMA_VERSION}, found {attrs['schema_version']!r}")
+        problems.append(f"{where}/@schema_version: expected {SCHEMA_VERSION}, found {short(attrs['schema_version'])}")
     return problems
 
 
