@@ -27,3 +27,24 @@ def test_three_ppo_iterations(make_env, hold_refs, tmp_path):
     policy = runner.get_inference_policy()
     actions = policy(env.get_observations())
     assert actions.shape == (8, 27) and torch.isfinite(actions).all()
+
+
+def test_the_ppo_issue_models_consume_the_env_groups(make_env, hold_refs, tmp_path):
+    """E2's TCN actor + tactile critic config (`rl.config.rsl_rl_cfg`) trains on this env's groups."""
+    import dataclasses
+
+    import pytest
+
+    config = pytest.importorskip("dextag.rl.config")
+    from rsl_rl.runners import OnPolicyRunner
+
+    for variant in ("full", "no_tactile"):
+        cfg = config.TrainConfig(variant=variant, num_envs=4, steps_per_env=4, budget="smoke")
+        cfg.model = dataclasses.replace(cfg.model, actor_hidden=(32,), critic_hidden=(32,), tactile_hidden=16,
+                                        tactile_latent=8, tcn_channels=8, tcn_latent=8)
+        env = make_env(hold_refs(m=1, length=30), num_envs=4, variant=variant)
+        runner = OnPolicyRunner(env, copy.deepcopy(config.rsl_rl_cfg(cfg)), log_dir=str(tmp_path / variant),
+                                device="cpu")
+        runner.learn(num_learning_iterations=1)
+        actions = runner.get_inference_policy()(env.get_observations())
+        assert actions.shape == (4, 27)
