@@ -282,9 +282,10 @@ def _read_mcap(path: str, reader: _Reader) -> None:
 
     with open(path, "rb") as f:
         try:
-            messages = list(make_reader(f).iter_messages())
+            messages = list(make_reader(f).iter_messages(log_time_order=False))  # order: by stamp later
         except Exception as err:  # noqa: BLE001 -- the mcap parser raises many types on damaged input
             reader.fail("/", "a readable MCAP file", f"a damaged one ({type(err).__name__})")
+    messages.sort(key=lambda m: m[1].topic != HEADER_TOPIC)  # the header first, the rest in file order
     for k, (_, channel, message) in enumerate(messages):
         if channel.message_encoding != "json":
             reader.fail(f"message {k}", "json message encoding", channel.message_encoding)
