@@ -24,3 +24,55 @@ def render_image(model: mujoco.MjModel, data: mujoco.MjData, camera: "str | mujo
                                     np.asarray(c, np.float32))
                 scene.ngeom += 1
         return renderer.render().copy()
+
+
+def tactile_points_world(model: mujoco.MjModel, data: mujoco.MjData, points) -> np.ndarray:
+    """(P,3) m world positions of `TactilePoints` on the hand as posed in `data` (after `mj_kinematics`)."""
+    out = np.empty_like(points.pos)
+    for name in points.body_names:
+        sel = points.body == name
+        b = model.body(name).id
+        out[sel] = data.xpos[b] + points.pos[sel] @ data.xmat[b].reshape(3, 3).T
+    return out
+
+
+def render_scene(object: str = "pen", points: bool = False, camera: str = "overview", width: int = 960,
+                 height: int = 720) -> np.ndarray:
+    """Image of the scene in keyframe `home` (optionally with the tactile points, coloured by pixel).
+
+    `camera`: a model camera (`overview`, `closeup`) or `palm` (a free camera facing the palm).
+    """
+    from dextag.assets.scene import compile_scene
+
+    model = compile_scene(object)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_kinematics(model, data)
+    world = rgba = None
+    if points:
+        from dextag.tactile.points import tactile_points
+        from dextag.tactile.points_plot import pixel_colors
+
+        pts = tactile_points()
+        world = tactile_points_world(model, data, pts)
+        rgba = np.concatenate([pixel_colors(pts.pixel), np.ones((len(pts), 1))], axis=1)
+    cam = palm_camera(model, data) if camera == "palm" else camera
+    return render_image(model, data, camera=cam, width=width, height=height, points_world=world, point_rgba=rgba)
+
+
+def palm_camera(model: mujoco.MjModel, data: mujoco.MjData, distance: float = 0.33) -> mujoco.MjvCamera:
+    """A free camera on the palmar side of the hand, looking at the palm and fingers."""
+    import math
+
+    from dextag.assets.wuji_constants import PALM_BODY
+
+    b = model.body(PALM_BODY).id
+    rot = data.xmat[b].reshape(3, 3)
+    normal = rot[:, 0]
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = data.xpos[b] + rot @ np.array([0.0, 0.0, 0.09])
+    cam.distance = distance
+    cam.azimuth = math.degrees(math.atan2(-normal[1], -normal[0])) + 20.0
+    cam.elevation = -20.0
+    return cam

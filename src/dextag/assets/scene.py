@@ -57,25 +57,28 @@ def add_object(spec: mujoco.MjSpec, obj: ObjectSpec, pos, quat) -> None:
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=pos, quat=quat)
     body.add_freejoint(name=OBJECT_JOINT)
     for k, (part, mass) in enumerate(zip(obj.parts, obj.part_masses())):
-        for j, geom_kw in enumerate(_part_geoms(spec, obj.name, k, part)):
+        for j, (geom_kw, share) in enumerate(_part_geoms(spec, obj.name, k, part)):
             g = body.add_geom(name=f"object_part{k}" + (f"_{j}" if j else ""), friction=obj.friction,
                               rgba=(0.85, 0.35, 0.2, 1.0), **geom_kw)
-            g.mass = mass / geom_kw.pop("_count", 1) if "_count" in geom_kw else mass
+            g.mass = mass * share
             collision.set_group(g, "object")
 
 
-def _part_geoms(spec: mujoco.MjSpec, name: str, k: int, part: Part) -> list[dict]:
+def _part_geoms(spec: mujoco.MjSpec, name: str, k: int, part: Part) -> list[tuple[dict, float]]:
+    """MuJoCo geom keyword sets for one part, each with its share of the part's mass."""
     if part.type != "grid":
-        return [dict(type=_GEOM_TYPE[part.type], size=tuple(part.size) + (0,) * (3 - len(part.size)),
-                     pos=part.pos, quat=part.quat)]
-    from dextag.assets.mesh import load_hulls
+        size = tuple(part.size) + (0,) * (3 - len(part.size))
+        return [(dict(type=_GEOM_TYPE[part.type], size=size, pos=part.pos, quat=part.quat), 1.0)]
+    from dextag.assets.mesh import hull_volume, load_hulls
 
     hulls = load_hulls(part.grid)
+    volumes = np.array([hull_volume(v, f) for v, f in hulls])
     out = []
     for j, (verts, faces) in enumerate(hulls):
         mesh_name = f"{name}_hull{k}_{j}"
         spec.add_mesh(name=mesh_name, uservert=verts.astype(np.float64).ravel(), userface=faces.astype(np.int32).ravel())
-        out.append(dict(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name, pos=part.pos, quat=part.quat))
+        kw = dict(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name, pos=part.pos, quat=part.quat)
+        out.append((kw, float(volumes[j] / volumes.sum())))
     return out
 
 
