@@ -177,3 +177,16 @@ def test_extra_termination_hook(make_env, hold_refs):
     _, _, done, extras = env.step(env.reference_action())
     assert done.tolist() == [False, True, False]
     assert extras["log"]["termination/custom"] == pytest.approx(1.0)
+
+
+def test_a_diverged_world_terminates_alone_and_is_reset(make_env, hold_refs):
+    env = make_env(hold_refs(m=1, length=20), num_envs=3, mode="eval")
+    env.step(env.reference_action())
+    env.backend._qvel[1, 3] = float("nan")  # world 1 blows up
+    obs, rew, done, extras = env.step(env.reference_action())
+    assert done.tolist() == [False, True, False]
+    assert env.last_terminations["non_finite"].tolist() == [False, True, False]
+    assert torch.isfinite(rew).all() and all(torch.isfinite(v).all() for v in obs.values())
+    assert env.t.tolist() == [2, 0, 2]  # world 1 restarted its reference
+    _, _, done, _ = env.step(env.reference_action())
+    assert not done.any()
