@@ -2,9 +2,10 @@
 
 Paper §"Scaling Multi-Trajectory Fitting on OakInk2": for each object and each n in {1, 5, 10, all},
 partition the object's trajectories into groups of n, train one policy per group, evaluate each policy
-**only on its own group** (deterministic rollouts from frame 0), and report mean Trajectory Completion
-over trajectories, the relative change Δ from n = 1 to n = all, the trajectory-weighted average over
-objects, and aggregate training hours.
+**only on its own group** (`dextag eval RUN --split train`: deterministic rollouts from frame 0, both
+methods scored with the same termination limits, plus the open-loop replay floor), and report mean
+Trajectory Completion over trajectories, the relative change Δ from n = 1 to n = all, the
+trajectory-weighted average over objects, and aggregate training hours.
 
 Pipeline (each step is a dextag command):
     dextag data import --format oakink2 --root OAKINK2 --out oak.h5 --categories cup,spoon,stick
@@ -92,6 +93,7 @@ class GroupResult:
     completion: dict[str, float]  # id -> [0, 1]
     train_hours: float
     run: str
+    floor: dict[str, float] = dataclasses.field(default_factory=dict)  # id -> open-loop replay completion
 
 
 # --- pure parts: partition, aggregation, table ---------------------------------------------------------
@@ -205,6 +207,17 @@ def table_csv(rows: list[dict], sizes: list[int | str]) -> str:
     return buf.getvalue()
 
 
+def floor_line(results: list[GroupResult], objects: list[str], counts: dict[str, int]) -> str:
+    """Mean open-loop replay completion per object (the floor a policy must beat), from any group results."""
+    per_object = {}
+    for obj in objects:
+        values = {i: c for r in results if r.object == obj for i, c in r.floor.items()}
+        per_object[obj] = sum(values.values()) / len(values) if values else float("nan")
+    avg = weighted_average(per_object, counts)
+    return ("Open-loop replay floor (reference joints commanded, same limits): "
+            + ", ".join(f"{o} {_pct(c)}" for o, c in per_object.items()) + f", avg {_pct(avg)}.")
+
+
 def trend_note(rows: list[dict], sizes: list[int | str]) -> str:
     """Compare the measured averages' trend in n with the paper's (dextag flat, the baseline falls)."""
     out = ["Paper (L40S, full OakInk2 counts): dextag avg 67.5 / 68.9 / 66.8 / 67.2 (Δ −0.4 %), "
@@ -232,28 +245,18 @@ def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path):
                        env_factory=spec["env_factory"], model=model_preset(cfg.model))
 
 
-def evaluate_group(run: Path, ids: list[str], env_factory: str) -> dict[str, float]:
-    """Deterministic rollouts of every reference of the group from frame 0 -> {id: completion}."""
+def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
+    """`dextag eval RUN --split train` (the group's own references, deterministic, from frame 0) ->
+    ({id: policy completion}, {id: open-loop replay floor completion})."""
     import torch
 
-    from dextag.rl.config import load_config
-    from dextag.rl.checkpoint import CONFIG_FILE
-    from dextag.rl.train import load_policy, resolve_factory
+    from dextag.rl.evaluate import evaluate_run
 
-    train_cfg = load_config(run / CONFIG_FILE)
-    env = resolve_factory(env_factory)(train_cfg, "eval", ids)
-    policy, _ = load_policy(run, env, device=train_cfg.device)
-    obs = env.get_observations()
-    with torch.inference_mode():
-        for _ in range(int(env.max_episode_length) + 1):
-            obs, _, _, _ = env.step(policy(obs))
-            if bool((env.episodes_finished >= 1).all()):
-                break
-    comp = env.reference_completion().tolist()
-    close = getattr(env, "close", None)
-    if close:
-        close()
-    return {ref_id: float(c) for ref_id, c in zip(env.refs.ids, comp)}
+    with torch.inference_mode():  # the replay-floor rollout resets an env whose buffers were made in inference mode
+        summary = evaluate_run(run, split="train", floor=True)
+    policy = {r["ref"]: float(r["completion"]) for r in summary["per_reference"]}
+    floor = {r["ref"]: float(r["completion"]) for r in summary.get("replay_floor", {}).get("per_reference", [])}
+    return policy, floor
 
 
 def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> GroupResult:
@@ -275,9 +278,9 @@ def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> Grou
     else:
         train(tcfg, run, progress=sys.stderr.isatty())
     hours = (time.perf_counter() - start) / 3600.0
-    completion = evaluate_group(run, ids, tcfg.env_factory)
+    completion, floor = evaluate_group(run)
     result = GroupResult(method=method, object=obj, ids=list(ids), completion=completion, train_hours=hours,
-                         run=str(run))
+                         run=str(run), floor=floor)
     write_text_atomic(result_path, json.dumps(dataclasses.asdict(result), indent=1))
     return result
 
@@ -331,7 +334,7 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
         f"References: `{cfg.refs}`; objects {', '.join(f'{o} ({counts[o]})' for o in objects)}; "
         f"budget `{cfg.budget}` per policy; model `{cfg.model}`; seed {cfg.seed}; {len(jobs)} policies trained.",
         "Trajectory Completion (%) with n references per policy, each policy evaluated only on its own group.",
-        format_table(rows, sizes), trend_note(rows, sizes)])
+        format_table(rows, sizes), floor_line(results, objects, counts), trend_note(rows, sizes)])
     cfg.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(cfg.out / "scaling.md", report + "\n")
     write_text_atomic(cfg.out / "scaling.csv", table_csv(rows, sizes))

@@ -1,0 +1,179 @@
+"""Tables (the paper's format), CSV and plots of the ablation and splits experiments."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+from dextag.eval.metrics import format_pm, mean_std
+from dextag.utils.atomic import atomic_path, write_text_atomic
+
+ABLATION_FIELDS = ("variant", "seed", "completion", "obj", "hand", "agreement", "train_s", "run")
+SPLITS_FIELDS = ("ratio", "split", "train_completion", "eval_completion", "n_train", "n_eval", "train_s", "run")
+
+
+def _write_csv(path: Path, fields: tuple[str, ...], rows: list[dict]) -> None:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _mean(split_eval: dict, key: str) -> float:
+    return split_eval["summary"][key]["mean"]
+
+
+def ablation_rows(results: list[dict]) -> list[dict]:
+    """One row per run: the means over its references."""
+    rows = []
+    for r in results:
+        ev = r["eval"]["all"]
+        rows.append({"variant": r["tags"]["variant"], "seed": r["tags"]["seed"], "completion": _mean(ev, "completion"),
+                     "obj": _mean(ev, "obj"), "hand": _mean(ev, "hand"), "agreement": _mean(ev, "agreement"),
+                     "train_s": round(r["train_s"], 1), "run": r["run"]})
+    return rows
+
+
+def ablation_table(rows: list[dict], labels: dict[str, str], floor: dict | None) -> str:
+    """Markdown: Method | Comp. (%) | Obj. | Hand | Agreement, mean ± std over seeds."""
+    lines = ["| Method | Comp. (%) | Obj. | Hand | Contact agreement | seeds |", "|---|---|---|---|---|---|"]
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        mine = [r for r in rows if r["variant"] == variant]
+        lines.append(f"| {labels.get(variant, variant)} | {format_pm([r['completion'] for r in mine], 100, 1)} | "
+                     f"{format_pm([r['obj'] for r in mine], 1, 3)} | {format_pm([r['hand'] for r in mine], 1, 3)} | "
+                     f"{format_pm([r['agreement'] for r in mine], 1, 3)} | {len(mine)} |")
+    if floor:
+        lines.append(f"| open-loop replay (floor) | {100 * floor['completion']['mean']:.1f} | "
+                     f"{floor['obj']['mean']:.3f} | {floor['hand']['mean']:.3f} | {floor['agreement']['mean']:.3f} | – |")
+    return "\n".join(lines)
+
+
+def ordering(rows: list[dict], variants: tuple[str, ...]) -> list[str]:
+    """Variants sorted by mean completion, best first (only those present)."""
+    means = {v: mean_std(r["completion"] for r in rows if r["variant"] == v)[0] for v in variants}
+    present = [v for v in variants if not math.isnan(means[v])]
+    return sorted(present, key=lambda v: -means[v])
+
+
+def plot_ablation(rows: list[dict], labels: dict[str, str], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    stats = [mean_std(r["completion"] for r in rows if r["variant"] == v) for v in variants]
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.bar([labels.get(v, v) for v in variants], [100 * m for m, _ in stats], yerr=[100 * s for _, s in stats],
+           capsize=4, color="tab:blue")
+    ax.set_ylabel("Trajectory Completion (%)")
+    ax.set_ylim(0, 100)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def plot_learning_curves(results: list[dict], key: str, labels: dict[str, str], path: Path) -> None:
+    """Training completion (episode ends) vs env steps, one line per run, coloured by `tags[key]`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    colours = {}
+    for r in results:
+        progress = Path(r["run"]) / "progress.csv"
+        if not progress.exists():
+            continue
+        with open(progress, newline="") as f:
+            pts = [(int(x["env_steps"]), float(x["completion"])) for x in csv.DictReader(f) if x["completion"] != "nan"]
+        if not pts:
+            continue
+        group = str(r["tags"][key])
+        colour = colours.setdefault(group, f"C{len(colours)}")
+        ax.plot([p[0] for p in pts], [100 * p[1] for p in pts], color=colour, alpha=0.8,
+                label=labels.get(group, group) if group not in ax.get_legend_handles_labels()[1] else None)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("training completion (%)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def write_ablation_report(results: list[dict], out: Path, header: str, labels: dict[str, str],
+                          paper_order: tuple[str, ...]) -> str:
+    rows = ablation_rows(results)
+    _write_csv(out / "ablation.csv", ABLATION_FIELDS, rows)
+    floor = next((r["eval"]["all"].get("replay_floor") for r in results if r["eval"]["all"].get("replay_floor")), None)
+    plot_ablation(rows, labels, out / "ablation_completion.png")
+    plot_learning_curves(results, "variant", labels, out / "ablation_learning_curves.png")
+    measured = ordering(rows, paper_order)
+    text = "\n\n".join([
+        header,
+        ablation_table(rows, labels, floor),
+        "Comp.: Trajectory Completion of every training reference from frame 0, mean over references, then "
+        "mean ± std over seeds. Obj./Hand: average per-step unweighted rewards (object pos + rot; wrist pos + "
+        "wrist rot + hand joints). Contact agreement: mean tactile similarity r_tac between simulated and "
+        "reference maps over the reference's contact frames (proxy for the paper's grasp-naturalness study).",
+        f"Ordering by completion (paper: {' > '.join(paper_order)}): measured "
+        f"{' > '.join(measured) if measured else 'n/a'} — "
+        f"{'same as the paper' if tuple(measured) == tuple(paper_order) else 'differs from the paper'}.",
+        "![completion](ablation_completion.png)\n\n![learning curves](ablation_learning_curves.png)",
+    ])
+    write_text_atomic(out / "report.md", text + "\n")
+    write_text_atomic(out / "results.json", json.dumps(rows, indent=1) + "\n")
+    return text
+
+
+def splits_rows(results: list[dict]) -> list[dict]:
+    rows = []
+    for r in results:
+        tr, ev = r["eval"]["train"], r["eval"]["eval"]
+        rows.append({"ratio": r["tags"]["ratio"], "split": r["tags"]["split"],
+                     "train_completion": _mean(tr, "completion"), "eval_completion": _mean(ev, "completion"),
+                     "n_train": len(tr["per_reference"]), "n_eval": len(ev["per_reference"]),
+                     "train_s": round(r["train_s"], 1), "run": r["run"]})
+    return rows
+
+
+def write_splits_report(results: list[dict], out: Path, header: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = splits_rows(results)
+    _write_csv(out / "splits.csv", SPLITS_FIELDS, rows)
+    ratios = list(dict.fromkeys(r["ratio"] for r in rows))
+    lines = ["| Train:Eval | Train (%) | Eval (%) | splits |", "|---|---|---|---|"]
+    stats = []
+    for ratio in ratios:
+        mine = [r for r in rows if r["ratio"] == ratio]
+        lines.append(f"| {ratio} | {format_pm([r['train_completion'] for r in mine], 100, 1)} | "
+                     f"{format_pm([r['eval_completion'] for r in mine], 100, 1)} | {len(mine)} |")
+        stats.append((mean_std(r["train_completion"] for r in mine), mean_std(r["eval_completion"] for r in mine)))
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    x = range(len(ratios))
+    ax.errorbar(x, [100 * s[0][0] for s in stats], yerr=[100 * s[0][1] for s in stats], marker="o", label="train")
+    ax.errorbar(x, [100 * s[1][0] for s in stats], yerr=[100 * s[1][1] for s in stats], marker="s", label="eval")
+    ax.set_xticks(list(x), ratios)
+    ax.set_xlabel("train:eval ratio")
+    ax.set_ylabel("Trajectory Completion (%)")
+    ax.legend()
+    fig.tight_layout()
+    with atomic_path(out / "splits_completion.png") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    plot_learning_curves(results, "ratio", {}, out / "splits_learning_curves.png")
+    text = "\n\n".join([header, "\n".join(lines),
+                        "Completion of every train / held-out eval reference from frame 0 (mean over references), "
+                        "mean ± std over random splits.",
+                        "![splits](splits_completion.png)\n\n![learning curves](splits_learning_curves.png)"])
+    write_text_atomic(out / "report.md", text + "\n")
+    return text

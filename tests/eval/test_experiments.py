@@ -1,0 +1,70 @@
+"""`dextag experiment ablation|splits` on the toy env: jobs, resumability, report tables, CSV, plots."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from dextag.errors import DextagError
+from dextag.eval import experiments
+from dextag.eval.cli import main as experiment_main
+
+TOY = Path(__file__).parents[1] / "rl"
+COMMON = ["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", "8", "--model", "small",
+          "--budget", str(8 * 24 * 2)]
+
+
+@pytest.fixture(autouse=True)
+def toy_on_path(monkeypatch):
+    monkeypatch.syspath_prepend(str(TOY))
+
+
+def test_ablation_report_and_resume(tmp_path, capsys):
+    out = tmp_path / "abl"
+    argv = ["ablation", *COMMON, "--seeds", "2", "--variants", "full", "no_tactile", "--out", str(out)]
+    assert experiment_main(argv) == 0
+    report = (out / "report.md").read_text()
+    assert "| Ours (full) |" in report and "| w/o tactile |" in report and "open-loop replay (floor)" in report
+    assert "Ordering by completion" in report
+    with open(out / "ablation.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted((r["variant"], r["seed"]) for r in rows) == [("full", "0"), ("full", "1"), ("no_tactile", "0"),
+                                                               ("no_tactile", "1")]
+    assert (out / "ablation_completion.png").stat().st_size > 0
+    assert (out / "ablation_learning_curves.png").stat().st_size > 0
+    # resumable: finished jobs are read back, not retrained
+    stamps = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
+    assert experiment_main(argv) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == stamps
+
+
+def test_splits_report(tmp_path, monkeypatch):
+    ids = [f"d{i}" for i in range(10)]
+    monkeypatch.setattr(experiments, "reference_ids", lambda refs: ids)
+    out = tmp_path / "spl"
+    assert experiment_main(["splits", *COMMON, "--ratios", "1:9,9:1", "--splits", "1", "--out", str(out)]) == 0
+    split = json.loads((out / "splits" / "r1-9__k0.json").read_text())
+    assert len(split["train"]) == 1 and len(split["eval"]) == 9 and not set(split["train"]) & set(split["eval"])
+    report = (out / "report.md").read_text()
+    assert "| 1:9 |" in report and "| 9:1 |" in report
+    with open(out / "splits.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["ratio"], r["n_train"], r["n_eval"]) for r in rows] == [("1:9", "1", "9"), ("9:1", "9", "1")]
+
+
+def test_split_references_and_errors():
+    ids = [f"d{i}" for i in range(10)]
+    s = experiments.split_references(ids, (5, 5), seed=3)
+    assert len(s["train"]) == 5 and sorted(s["train"] + s["eval"]) == sorted(ids)
+    assert s == experiments.split_references(ids, (5, 5), seed=3)  # deterministic per seed
+    assert len(experiments.split_references(ids[:2], (9, 1), seed=0)["eval"]) == 1  # both sides non-empty
+    with pytest.raises(DextagError, match="--ratios"):
+        experiments.parse_ratios("1-9")
+    with pytest.raises(DextagError, match="experiment"):
+        experiment_main(["nope"])
+    with pytest.raises(DextagError, match="--variants"):
+        experiment_main(["ablation", *COMMON, "--variants", "bogus", "--out", os.devnull])
