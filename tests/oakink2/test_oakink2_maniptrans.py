@@ -71,8 +71,9 @@ def pen():
     return SimpleNamespace(obj=obj, sim_model=prepare_model(build_scene(obj)))
 
 
-def _env(pen, num_envs=2, length=8):
+def _env(pen, num_envs=2, length=8, mode="train"):
     from dextag.envs.reference import ReferenceSet
+    from dextag.envs.augment import AugmentConfig
     from dextag.envs.tracking import TrackingEnvConfig, _joint1_pivot
     from dextag.sim.backend import make_backend
     from dextag.tactile.sensor import TactileSensor
@@ -82,7 +83,7 @@ def _env(pen, num_envs=2, length=8):
                              object_parts=pen.obj.parts)
     names = be.hand_body_names
     pts = SimpleNamespace(body=list(names), pos=np.zeros((len(names), 3)), pixel=np.arange(len(names)) * 7)
-    cfg = TrackingEnvConfig(num_envs=num_envs, mode="eval", print_spec=False)
+    cfg = TrackingEnvConfig(num_envs=num_envs, mode=mode, print_spec=False, augment=AugmentConfig(enabled=False))
     return mt.ManipTransEnv(cfg, refs, backend=be, ctrl_range=pen.sim_model.model.actuator_ctrlrange,
                             tactile_sensor=TactileSensor(pts, pen.obj, body_names=names),
                             symmetry_axis=pen.obj.symmetry_axis, pivot=_joint1_pivot(pen.sim_model.model))
@@ -109,16 +110,16 @@ def test_maniptrans_env_is_the_tracking_env_with_its_terms_and_schedule(pen):
     env.common_step_counter = 10**7
     limits = env._limits_for_step()
     assert torch.allclose(limits.object_pos, torch.tensor(0.02)) and limits.fingertip.shape == (2, 5)
+    # evaluation: the shared (paper) limits, no schedule
+    ev = _env(pen, mode="eval")
+    ev.step(hold)
+    assert ev.limits == TerminationLimits()
 
 
-def test_failures_are_checked_only_after_8_steps(pen):
-    env = _env(pen, num_envs=2, length=14)
-    env.refs.object_pos[0, 3:, 0] += 0.10  # the reference object jumps 10 cm away at frame 3
-    steps = 0
-    for steps in range(1, 13):
-        hold = env._normalise(env.refs.frame(env.ref_idx, env.t + 1)["joint_pos"])
-        _, _, done, extras = env.step(hold)
-        if done.any():
-            break
-    assert steps == 9 and done.all() and not extras["time_outs"].any()  # first check after 8 running steps
-    assert extras["log"]["termination/object_pos"] == pytest.approx(1.0)
+def test_failures_are_checked_only_after_8_running_steps(pen):
+    env = _env(pen, num_envs=3)
+    env.episode_length_buf[:] = torch.tensor([0, 7, 8])  # before the step: 1st, 8th and 9th step of an episode
+    limits = env._limits_for_step()
+    assert torch.isinf(limits.object_pos[:2]).all() and torch.isfinite(limits.object_pos[2])
+    assert torch.isinf(limits.fingertip[:2]).all() and torch.isfinite(limits.fingertip[2]).all()
+    assert torch.isinf(limits.object_rot_deg[:2]).all() and torch.isfinite(limits.object_rot_deg[2])
