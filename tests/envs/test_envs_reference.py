@@ -64,3 +64,12 @@ def test_demo_without_retargeting_is_a_clear_error():
         ReferenceSet.from_demos([d])
     with pytest.raises(DextagError, match="expected at least one"):
         ReferenceSet.from_demos([])
+
+
+def test_file_without_references_is_a_clear_error(tmp_path):
+    from dextag.data.store import write_dataset
+
+    path = tmp_path / "raw.h5"
+    write_dataset(path, [example_demo("a", T=5)])
+    with pytest.raises(DextagError, match="found none of 1; run `dextag retarget` first"):
+        ReferenceSet.from_file(path)

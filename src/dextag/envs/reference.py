@@ -148,7 +148,11 @@ class ReferenceSet:
         if missing:
             raise DextagError(f"{path}:ids: expected demo ids of the dataset, found unknown {', '.join(missing[:5])}")
         demos = [ds.load(i) for i in wanted]
-        demos = [d for d in demos if d.arm_qpos is not None and d.hand_qpos is not None] if ids is None else demos
+        if ids is None:
+            demos = [d for d in demos if d.arm_qpos is not None and d.hand_qpos is not None]
+            if not demos:
+                raise DextagError(f"{path}: expected retargeted demos (arm_qpos and hand_qpos), found none of "
+                                  f"{len(wanted)}; run `dextag retarget` first")
         parts = None
         if with_object_parts and demos:
             from dextag.assets.objects import get_object
