@@ -1,0 +1,248 @@
+"""Synthetic glove datasets, end to end through the real recording format and importer.
+
+`generate(object, n, noise, seed, out_dir)` writes n demo recordings + the calibration recordings (no
+object: open hand, relaxed, half fist, fist, pinch, tripod, power) in the glove recording format via
+`data.recording_gen.write_recording`. `synthesize_dataset(...)` then goes raw -> `data.calibrate`
+(background = pixelwise max of the calibration maps) -> `data.importers.wuji_glove.import_recording`
+(background-corrected) -> `data.store.write_dataset`. Ground truth travels as `/extras/true_*` streams of
+the recording (kept for QA only): true_contact (T,5) distal pads touching, true_finger_contact (T,5) any
+link, true_palm_contact (T,), true_tip_gap (T,5) m, true_wrist_pos/quat, true_object_pos/quat,
+true_fingertip_pos (T,5,3) wrist frame, true_hand_q (T,20) human joints, human_hand (T,23) =
+[scale, skin, pad_radius, 20 segment scales], held (T,5) the fingers meant to hold the object.
+Every demo draws from `np.random.default_rng([seed, k])`: the same seed gives the same files.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from dextag.constants import DEMO_FPS
+from dextag.data.recording import Streams
+from dextag.data.recording_gen import write_recording
+from dextag.errors import DextagError
+from dextag.geometry import mat_to_quat, quat_conj, quat_mul, quat_apply, quat_slerp
+from dextag.synth import noise as noise_models
+from dextag.synth.glove import GloveConfig, GloveSensor
+from dextag.synth.grasp import HandGeometry, finger_of_body, hand_object_gaps, posture
+from dextag.synth.human_hand import HumanHand, HumanHandParams
+from dextag.synth.object_geom import ObjectGeom
+from dextag.synth.script import PLANS, DemoScripter, TrueMotion
+
+F64 = torch.float64
+CALIBRATION_POSES = ("open", "relaxed", "half_fist", "fist", "pinch", "tripod", "power")
+CONTACT_GAP = 0.0005  # m: a hand part touches the object when its surface gap is below this
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """Rates (Hz) of the simulated devices, the demonstrator pool, the glove."""
+
+    fps: float = DEMO_FPS  # truth is scripted at this rate
+    fingertip_rate: float = 60.0  # EMF modules (glove device clock)
+    tracker_rate: float = 72.0  # Quest controller
+    camera_rate: float = 30.0  # object pose estimator
+    demonstrators: int = 3  # hands in the pool; each demo uses one
+    glove: GloveConfig = field(default_factory=GloveConfig)
+    controller_to_wrist_pos: tuple[float, float, float] = (0.06, 0.0, 0.02)  # = ImportConfig default
+    calibration_seconds: float = 1.0  # per calibration pose
+    fmt: str = "jsonl"
+
+
+def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    flat = x.reshape(len(t_src), -1)
+    out = np.stack([np.interp(t, t_src, flat[:, j]) for j in range(flat.shape[1])], 1)
+    return out.reshape((len(t),) + x.shape[1:])
+
+
+def _interp_quat(t_src: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Slerp of (T,...,4) unit quats from times t_src to t."""
+    idx = np.clip(np.searchsorted(t_src, t) - 1, 0, len(t_src) - 2)
+    u = np.clip((t - t_src[idx]) / (t_src[idx + 1] - t_src[idx]), 0, 1)
+    a, b = torch.as_tensor(q[idx]), torch.as_tensor(q[idx + 1])
+    uu = torch.as_tensor(u).reshape((-1,) + (1,) * (q.ndim - 2)).expand(a.shape[:-1])
+    return quat_slerp(a, b, uu).numpy()
+
+
+def _stamps(duration: float, rate: float, rng: np.random.Generator, jitter: float = 0.1) -> np.ndarray:
+    """Device stamps over [0, duration] at `rate` with a small per-sample jitter (fraction of a period)."""
+    n = int(np.floor(duration * rate)) + 1
+    t = np.arange(n) / rate + rng.uniform(-jitter, jitter, n) / rate
+    t[0], t[-1] = 0.0, min(t[-1], duration)
+    return np.sort(np.clip(t, 0.0, duration))
+
+
+@dataclass
+class Truth:
+    """The true demo at `fps` plus its derived contacts (all numpy)."""
+
+    motion: TrueMotion
+    tip_pos: np.ndarray  # (T,5,3) wrist frame (EMF point)
+    tip_quat: np.ndarray  # (T,5,4)
+    wrist_quat: np.ndarray  # (T,4)
+    object_quat: np.ndarray  # (T,4)
+    contact: np.ndarray  # (T,5) distal pad touches
+    finger_contact: np.ndarray  # (T,5) any link touches
+    palm_contact: np.ndarray  # (T,)
+    tip_gap: np.ndarray  # (T,5) m
+    max_penetration: np.ndarray  # (T,) m
+    force: np.ndarray  # (T,24,32) N per pixel
+
+
+def derive_truth(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, m: TrueMotion, glove: GloveSensor) -> Truth:
+    q = torch.as_tensor(m.q)
+    wp, wr = torch.as_tensor(m.wrist_pos), torch.as_tensor(m.wrist_rot)
+    op, orr = torch.as_tensor(m.object_pos), torch.as_tensor(m.object_rot)
+    fk = hand.chain.fk(q)
+    cap_gap, palm_gap = hand_object_gaps(hand, geom, obj, q, wp, wr, op, orr)
+    fingers = finger_of_body(geom.cap_body)
+    distal = (geom.cap_body - 1) % 4 == 3
+    per = torch.stack([cap_gap[:, fingers == f].amin(1) for f in range(5)], 1)
+    tip = torch.stack([cap_gap[:, (fingers == f) & distal].amin(1) for f in range(5)], 1)
+    pen = torch.maximum(-cap_gap.amin(1), -palm_gap.amin(1)).clamp_min(0.0)
+    return Truth(m, fk.tip_pos.numpy(), fk.tip_quat.numpy(), mat_to_quat(wr).numpy(), mat_to_quat(orr).numpy(),
+                 (tip < CONTACT_GAP).numpy(), (per < CONTACT_GAP).numpy(), (palm_gap.amin(1) < CONTACT_GAP).numpy(),
+                 tip.numpy(), pen.numpy(), glove.forces(hand, obj, q, wp, wr, op, orr))
+
+
+def demo_streams(demo_id: str, obj_name: str, truth: Truth, hand: HumanHand, glove: GloveSensor,
+                 ncfg: noise_models.NoiseConfig, cfg: SynthConfig, rng: np.random.Generator) -> Streams:
+    """Measure a true demo with every device at its own rate and noise; the truth rides along as extras."""
+    m = truth.motion
+    t = m.t
+    dur = float(t[-1])
+    # glove: tactile + EMF fingertips
+    t_tac = _stamps(dur, cfg.glove.rate, rng)
+    force = _interp(t, truth.force, t_tac)
+    q_tac = _interp(t, m.q, t_tac)
+    tactile = glove.read(force, q_tac, rng, noise_scale=ncfg.glove_noise)
+    t_ft = _stamps(dur, cfg.fingertip_rate, rng)
+    ft_pos, ft_quat = noise_models.fingertips(t_ft, _interp(t, truth.tip_pos, t_ft),
+                                              _interp_quat(t, truth.tip_quat, t_ft), ncfg, rng)
+    # tracker: the controller pose = wrist pose composed with the inverse mount transform (+ mount error)
+    t_tr = _stamps(dur, cfg.tracker_rate, rng)
+    w_pos, w_quat = _interp(t, m.wrist_pos, t_tr), _interp_quat(t, truth.wrist_quat, t_tr)
+    mount = np.asarray(cfg.controller_to_wrist_pos) + rng.normal(0, 1, 3) / np.sqrt(3) * ncfg.wrist_bias
+    mount_q = noise_models.perturb_quat(np.array([1.0, 0, 0, 0]), ncfg.wrist_rot_bias, rng)
+    c_quat = quat_mul(torch.as_tensor(w_quat), quat_conj(torch.as_tensor(mount_q)).expand(len(t_tr), 4))
+    c_pos = torch.as_tensor(w_pos) - quat_apply(c_quat, torch.as_tensor(mount).expand(len(t_tr), 3))
+    tr_pos, tr_quat = noise_models.tracker(c_pos.numpy(), c_quat.numpy(), ncfg, rng)
+    # camera: object pose estimator
+    t_ob = _stamps(dur, cfg.camera_rate, rng)
+    ob_pos, ob_quat, ob_conf, ob_lost = noise_models.object_estimate(
+        _interp(t, m.object_pos, t_ob), _interp_quat(t, truth.object_quat, t_ob), ncfg, rng)
+    ob_pos[ob_lost] = np.nan
+    ob_quat[ob_lost] = np.nan
+    p = hand.params
+    params = np.concatenate([[p.scale, p.skin, p.pad_radius], np.asarray(p.segment_scale).reshape(-1)])
+    extras = {
+        "phase": ("glove", t, m.phase.astype(np.int64)),
+        "held": ("glove", t, m.held.astype(np.int64)),
+        "true_contact": ("glove", t, truth.contact.astype(np.int64)),
+        "true_finger_contact": ("glove", t, truth.finger_contact.astype(np.int64)),
+        "true_palm_contact": ("glove", t, truth.palm_contact.astype(np.int64)),
+        "true_tip_gap": ("glove", t, truth.tip_gap),
+        "true_penetration": ("glove", t, truth.max_penetration),
+        "true_wrist_pos": ("glove", t, m.wrist_pos),
+        "true_wrist_quat": ("glove", t, truth.wrist_quat),
+        "true_object_pos": ("glove", t, m.object_pos),
+        "true_object_quat": ("glove", t, truth.object_quat),
+        "true_fingertip_pos": ("glove", t, truth.tip_pos),
+        "true_hand_q": ("glove", t, m.q),
+        "human_hand": ("glove", t, np.tile(params, (len(t), 1))),
+    }
+    return Streams(demo_id=demo_id, object=obj_name, tactile_t=t_tac, tactile=tactile, fingertip_t=t_ft,
+                   fingertip_pos=ft_pos, fingertip_quat=ft_quat, fingertip_conf=np.clip(rng.normal(0.95, 0.02, (len(t_ft), 5)), 0.6, 1.0),
+                   tracker_t=t_tr, tracker_pos=tr_pos, tracker_quat=tr_quat, object_t=t_ob, object_pos=ob_pos,
+                   object_quat=ob_quat, object_conf=ob_conf, object_lost=ob_lost, extras=extras)
+
+
+def calibration_streams(demo_id: str, glove: GloveSensor, cfg: SynthConfig, ncfg: noise_models.NoiseConfig,
+                        rng: np.random.Generator) -> Streams:
+    """No-object recording: each CALIBRATION_POSES posture held `calibration_seconds` with a small tremor."""
+    per = max(int(cfg.calibration_seconds * cfg.glove.rate), 2)
+    q = np.concatenate([posture(name).numpy()[None] + rng.normal(0, 0.03, (per, 20)) for name in CALIBRATION_POSES])
+    maps = glove.read(np.zeros((len(q), 24, 32)), q, rng, noise_scale=ncfg.glove_noise)
+    return Streams(demo_id=demo_id, object=None, kind="calibration", tactile_t=np.arange(len(q)) / cfg.glove.rate,
+                   tactile=maps)
+
+
+@dataclass
+class Generated:
+    demos: list[Path]
+    calibration: list[Path]
+    seconds_per_demo: float
+    truths: list[Truth] = field(default_factory=list, repr=False)
+
+
+def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Path, cfg: SynthConfig = SynthConfig(),
+             progress: bool = True, keep_truth: bool = False) -> Generated:
+    """Write n demo recordings and one calibration recording per demonstrator under `out_dir`."""
+    if object_name not in PLANS:
+        raise DextagError(f"--object: expected one of {', '.join(PLANS)}, found {object_name!r}")
+    if n < 1:
+        raise DextagError(f"--n: expected a positive number of demos, found {n}")
+    from dextag.assets.objects import get_object
+
+    torch.set_num_threads(1)  # small tensors: threads only add contention on a shared CPU
+    ncfg = noise_models.noise_config(noise)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    obj = ObjectGeom.from_spec(object_name, get_object(object_name))
+    root = np.random.default_rng([seed, 1 << 20])
+    hands = [HumanHand.build(HumanHandParams.sample(root)) for _ in range(cfg.demonstrators)]
+    glove_rng = np.random.default_rng([seed, 1 << 21])
+    gloves = [GloveSensor.build(h, cfg.glove, np.random.default_rng([seed, 1 << 21])) for h in hands]
+    del glove_rng
+    geoms = [HandGeometry.of(h) for h in hands]
+    cal_paths = [write_recording(out / f"calib_{k}.{cfg.fmt}",
+                                 calibration_streams(f"calib_{k}", gloves[k], cfg, ncfg,
+                                                     np.random.default_rng([seed, 1 << 22, k])), cfg.fmt)
+                 for k in range(cfg.demonstrators)]
+    paths, truths = [], []
+    iterator = range(n)
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(iterator, desc=f"synth {object_name}", unit="demo")
+    t0 = time.perf_counter()
+    for k in iterator:
+        rng = np.random.default_rng([seed, k])
+        who = int(rng.integers(cfg.demonstrators))
+        motion = DemoScripter(hands[who], obj, cfg.fps, rng).build()
+        truth = derive_truth(hands[who], geoms[who], obj, motion, gloves[who])
+        demo_id = f"{object_name}_{seed:03d}_{k:04d}"
+        streams = demo_streams(demo_id, object_name, truth, hands[who], gloves[who], ncfg, cfg, rng)
+        paths.append(write_recording(out / f"{demo_id}.{cfg.fmt}", streams, cfg.fmt))
+        if keep_truth:
+            truths.append(truth)
+    return Generated(paths, cal_paths, (time.perf_counter() - t0) / n, truths)
+
+
+def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str | Path, work_dir: str | Path,
+                       cfg: SynthConfig = SynthConfig(), progress: bool = True) -> dict:
+    """generate -> calibrate -> import -> one HDF5 dataset at `out`. Returns a summary dict."""
+    from dextag.data.calibrate import background, calibration_maps
+    from dextag.data.importers.wuji_glove import import_recording
+    from dextag.data.layout import load_layout
+    from dextag.data.store import write_dataset
+
+    t0 = time.perf_counter()
+    gen = generate(object_name, n, noise, seed, work_dir, cfg, progress)
+    layout = load_layout()
+    bg = background(calibration_maps(gen.calibration), layout.valid)
+    demos, report = [], []
+    for path in gen.demos:
+        for demo in import_recording(path, background=bg, report=report):
+            demo.source = "synthetic"
+            demos.append(demo)
+    write_dataset(out, demos, background=bg, calibration={
+        "method": "pixelwise max of no-object calibration recordings (synthetic)",
+        "poses": ",".join(CALIBRATION_POSES), "noise": noise, "seed": seed})
+    return {"out": str(out), "object": object_name, "n_recordings": n, "n_demos": len(demos), "noise": noise,
+            "seed": seed, "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
+            "seconds_total": round(time.perf_counter() - t0, 2), "import_report": report}
