@@ -18,7 +18,7 @@ def background(maps: np.ndarray, valid: np.ndarray) -> np.ndarray:
     maps = np.asarray(maps, dtype=np.float32)
     if maps.ndim != 3 or maps.shape[1:] != valid.shape or maps.shape[0] == 0:
         raise ValueError(f"expected calibration maps (K>=1,{valid.shape[0]},{valid.shape[1]}), found {maps.shape}")
-    finite = np.where(np.isfinite(maps), maps, -np.inf).max(axis=0)
+    finite = np.where(np.isfinite(maps), np.maximum(maps, 0.0), -np.inf).max(axis=0)  # dead cells (-1) -> 0
     return np.where(valid & np.isfinite(finite), finite, 0.0).astype(np.float32)
 
 

@@ -26,6 +26,8 @@ from dextag.data.recording import Streams, check_streams, read_recording
 from dextag.data.timesync import Bracket, bracket, common_clock, filled, interp_linear, interp_nearest, interp_slerp, runs, sort_unique
 from dextag.errors import DextagError
 
+CONTROLLER_TO_WRIST_POS = (0.06, 0.0, 0.02)  # m, wrist in the controller frame: placeholder mount calibration
+CONTROLLER_TO_WRIST_QUAT = (1.0, 0.0, 0.0, 0.0)  # wxyz
 TACTILE_RATE = (1.0, 120.0)  # Hz, the glove's frame-rate range
 MAX_FRAMES = 2_000_000  # ~11 h at 50 Hz: longer means broken stamps, not a demo
 
@@ -37,9 +39,9 @@ class ImportConfig:
     fps: float = DEMO_FPS  # Hz of the common clock
     clock_offsets: dict[str, float] = field(default_factory=lambda: {"glove": 0.0, "tracker": 0.0, "camera": 0.0})
     """s added to each device's stamps to put it on the common clock"""
-    controller_to_wrist_pos: tuple[float, float, float] = (0.06, 0.0, 0.02)
+    controller_to_wrist_pos: tuple[float, float, float] = CONTROLLER_TO_WRIST_POS
     """m, the wrist (palm frame origin) in the controller frame; from the glove mount calibration"""
-    controller_to_wrist_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # wxyz
+    controller_to_wrist_quat: tuple[float, float, float, float] = CONTROLLER_TO_WRIST_QUAT  # wxyz
     max_gap: float = 0.15  # s; a stream gap up to this is interpolated (a few lost camera frames)
     long_gaps: str = "split"  # "split" the demo at longer gaps (reported) or "error"
     min_segment: float = 0.5  # s; pieces shorter than this after a split are dropped (reported)
@@ -68,7 +70,8 @@ def _valid_streams(s: Streams, cfg: ImportConfig, layout: GloveLayout, where: st
         return np.asarray(t, np.float64) + float(cfg.clock_offsets.get(s.devices[name], 0.0))
 
     tac_ok = np.isfinite(s.tactile[:, layout.valid]).all(axis=1) if len(s.tactile) else np.zeros(0, bool)
-    tactile = np.where(layout.valid, np.nan_to_num(s.tactile), 0.0).astype(np.float32)
+    # dead cells of a real glove read -1: no reading -> 0 (engineer D, synthetic dead cells)
+    tactile = np.where(layout.valid, np.maximum(np.nan_to_num(s.tactile), 0.0), 0.0).astype(np.float32)
     out = {"tactile": _Stream(*_unique(clock("tactile", s.tactile_t)[tac_ok], tactile[tac_ok]))}
     ft_t = clock("fingertips", s.fingertip_t)
     for f in range(5):
