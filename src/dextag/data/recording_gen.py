@@ -15,6 +15,7 @@ import torch
 
 from dextag import geometry
 from dextag.data.fixtures import REST_FINGERTIPS
+from dextag.data.importers.wuji_glove import CONTROLLER_TO_WRIST_POS, CONTROLLER_TO_WRIST_QUAT
 from dextag.data.layout import GloveLayout, load_layout
 from dextag.data.recording import (DEFAULT_DEVICES, EXTRAS_PREFIX, FORMATS, HEADER_TOPIC, SCHEMA, SCHEMA_VERSION,
                                    TOPICS, Streams, check_streams, encode_tactile, wxyz_to_xyzw)
@@ -102,8 +103,8 @@ class GenConfig:
     jitter: float = 0.0  # s, std of timestamp jitter
     object_lost_bursts: int = 2  # short bursts of lost object frames (interpolated on import)
     long_gap: tuple[float, float] | None = None  # (start, end) s of a camera dropout that splits the demo
-    controller_to_wrist_pos: tuple[float, float, float] = (0.06, 0.0, 0.02)  # m, = ImportConfig default
-    controller_to_wrist_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    controller_to_wrist_pos: tuple[float, float, float] = CONTROLLER_TO_WRIST_POS  # m, = ImportConfig default
+    controller_to_wrist_quat: tuple[float, float, float, float] = CONTROLLER_TO_WRIST_QUAT
 
 
 def _smooth(s: np.ndarray) -> np.ndarray:
