@@ -132,7 +132,8 @@ def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 4) -> Tens
     if not _ARM_CHAIN:
         _ARM_CHAIN.append(ArmChain.xarm7())
     chain = _ARM_CHAIN[0]
-    q0 = arm_q.double()
+    q0 = arm_q.detach().cpu().double()  # the chain lives on the CPU in float64
     pos, rot, _, _ = chain.fk(q0)
-    q, _, _ = solve_arm(chain, pos + wrist_shift.double(), rot, q0, cfg=ArmIKConfig(iters=iters, reg=1e-6))
-    return (q - q0).to(arm_q.dtype)
+    q, _, _ = solve_arm(chain, pos + wrist_shift.detach().cpu().double(), rot, q0,
+                        cfg=ArmIKConfig(iters=iters, reg=1e-6))
+    return (q - q0).to(arm_q)
