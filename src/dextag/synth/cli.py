@@ -1,0 +1,57 @@
+"""`dextag data synth --object pen --n 100 --noise paper --seed 0 --out FILE.h5`: synthetic glove demos.
+
+Writes the raw recordings (+ no-object calibration recordings) under `--raw-dir` (default: beside the
+output, `FILE.raw/`), then imports them with the real pipeline into one HDF5 dataset, and saves the
+resolved config as `FILE.synth.json`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import tyro
+
+from dextag.synth.generate import SynthConfig, synthesize_dataset
+from dextag.utils.atomic import write_text_atomic
+
+
+@dataclass
+class SynthArgs:
+    """Synthetic demonstrations, written and imported like real glove recordings."""
+
+    out: Path
+    """output HDF5 dataset"""
+    object: Literal["pen", "hammer", "cup", "spoon", "stick"] = "pen"
+    n: int = 10
+    """number of demo recordings"""
+    noise: Literal["clean", "low", "paper", "high"] = "paper"
+    seed: int = 0
+    raw_dir: Path | None = None
+    """where the raw recordings go (default: OUT with suffix .raw)"""
+    format: Literal["jsonl", "mcap"] = "jsonl"
+    demonstrators: int = 3
+    """human hands in the pool (scale 1.05-1.20, perturbed segments)"""
+
+
+def main(argv: list[str]) -> int:
+    args = tyro.cli(SynthArgs, args=argv, prog="dextag data synth")
+    from dextag.errors import DextagError
+
+    if args.n < 1:
+        raise DextagError(f"--n: expected a positive number of demos, found {args.n}")
+    if args.demonstrators < 1:
+        raise DextagError(f"--demonstrators: expected >= 1, found {args.demonstrators}")
+    raw = args.raw_dir or args.out.with_suffix(".raw")
+    cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format)
+    summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg)
+    resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
+                "config": dataclasses.asdict(cfg), "summary": summary}
+    write_text_atomic(args.out.with_suffix(".synth.json"), json.dumps(resolved, indent=1, default=str))
+    print(json.dumps({k: v for k, v in summary.items() if k != "import_report"}))
+    for line in summary["import_report"]:
+        print(f"import: {line}")
+    return 0
