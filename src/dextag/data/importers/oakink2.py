@@ -426,13 +426,18 @@ def _mesh_entry(path: Path, scale: float, prim: Primitive) -> dict:
     """Catalogue entry for a mesh object; the mesh goes through dextag's mesh pipeline (hulls + SDF, cached)."""
     from dextag.assets.objects import load_mesh_object
 
+    if scale != 1.0:
+        raise DextagError(f"{path}: --objects mesh expects mesh files in metres (the mesh pipeline reads the file "
+                          f"as is), found --mesh-scale {scale:g}; rescale the files or use --objects builtin")
     try:
         spec = load_mesh_object(str(path))
     except ImportError as err:
         raise DextagError(f"{path}: expected dextag's mesh pipeline (dextag.assets.mesh) for --objects mesh, found "
                           f"it unavailable ({err.name}); use --objects builtin") from None
+    # NB: object poses refer to the mesh file's own frame (OakInk2 obj_transf)
     return {"kind": "mesh", "path": str(path.resolve()), "scale": scale, "category": prim.category,
-            "oakink2_obj_id": prim.obj_id, "mass": float(spec.mass), "n_parts": len(spec.parts)}
+            "oakink2_obj_id": prim.obj_id, "pose_frame": "mesh file", "mass": float(spec.mass),
+            "n_parts": len(spec.parts)}
 
 
 def import_main(argv: list[str]) -> int:
