@@ -99,7 +99,8 @@ def build_backend(cfg: TrackingEnvConfig):
 
     obj = get_object(cfg.object)
     sim_model = prepare_model(build_scene(obj, SceneConfig(timestep=cfg.sim_dt)))
-    backend = make_backend(cfg.backend, sim_model, cfg.num_envs, cfg.substeps, object_parts=obj.parts)
+    extra = {"device": cfg.device} if cfg.backend == "warp" else {}  # the CPU backend is CPU-only
+    backend = make_backend(cfg.backend, sim_model, cfg.num_envs, cfg.substeps, object_parts=obj.parts, **extra)
     return backend, sim_model, obj
 
 
