@@ -221,7 +221,7 @@ class DemoScripter:
         # 1. approach: from a start pose 25-35 cm back and up, to 6 cm above the grasp, then down
         n = T["approach"]
         u = min_jerk(np.linspace(0, 1, n))
-        start = w_pos_g1 + torch.tensor([-rng.uniform(0.15, 0.25), rng.uniform(-0.1, 0.1), rng.uniform(0.15, 0.25)],
+        start = w_pos_g1 + torch.tensor([-rng.uniform(0.04, 0.12), rng.uniform(-0.1, 0.1), rng.uniform(0.12, 0.2)],
                                         dtype=F64)
         above = w_pos_g1 - 0.06 * w_rot_g1[:, 0]  # backed off along the palm normal
         w_rot_start = _rot(rng.normal(0, 0.25, 3)) @ w_rot_g1
