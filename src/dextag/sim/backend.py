@@ -28,7 +28,9 @@ class SimState:
     object_pos (N,3), object_quat (N,4), object_linvel (N,3), object_angvel (N,3): object body frame.
     arm_contact_force (N,) N: sum over the arm links of |net contact force| on that link.
     table_force (N,) N: |net contact force| between the hand (palm subtree) and the table.
-    fingertip_dist (N,5) m: signed distance of each fingertip site to the object surface (negative inside).
+    fingertip_dist (N,5) m: signed fingertip-object distance (negative = penetration): the scene's distance
+        sensors (distal capsule surface to object, capped at their cutoff) when it has them, else the object
+        SDF at the fingertip sites.
     hand_body_pos (N,B,3), hand_body_quat (N,B,4): hand body frames, order = `Backend.hand_body_names`.
     bad (N,) bool: the world's state is NaN/Inf or exploded (see BAD_*_LIMIT); reset it.
     """

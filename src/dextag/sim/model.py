@@ -10,6 +10,8 @@ Sensors (all world frame, body frames = `xbody`, not inertial frames):
 - every hand body (palm subtree, MJCF order): framepos (3), framequat (4) -> tactile sensor input
 - arm links (bodies carrying the arm joints): contact netforce (found + 3) each, summed as |f|
 - table force: contact netforce between the hand subtree and the table geom
+- fingertip distance: the scene's own `fingertip_dist_{i}` distance sensors when present (distal capsule to
+  object surface, m); otherwise the backends' read-out takes the object SDF at the fingertip sites
 
 Frame-sensor values are current after `step` (backends compute the velocity stage at the new state); the
 contact forces are those of the last physics substep (MuJoCo computes them in the acceleration stage).
@@ -39,6 +41,9 @@ class SceneNames:
     object_body: str = "object"
     object_joint: str = "object_free"
     table_geom: str = "table"
+    # optional distance sensors (fingertip distal geom -> object, m) of the scene; when all exist they give
+    # SimState.fingertip_dist, otherwise it is the object SDF at the fingertip sites
+    fingertip_dist_sensors: tuple[str, ...] = tuple(f"fingertip_dist_{f}" for f in range(1, N_FINGERS + 1))
 
 
 @dataclass
@@ -60,6 +65,7 @@ class SimModel:
     object_dof: int
     actuator_qpos: np.ndarray  # (nu,) qpos address driven by each actuator (for holding a reset pose)
     object_geoms: list[int] = field(default_factory=list)
+    fingertip_dist_adr: np.ndarray | None = None  # (5,) sensordata addresses of the scene's distance sensors
 
     @property
     def nq(self) -> int:
@@ -170,6 +176,10 @@ def prepare_model(spec: mujoco.MjSpec, names: SceneNames = SceneNames()) -> SimM
     obj = jid(names.object_joint)
     if model.jnt_type[obj] != mujoco.mjtJoint.mjJNT_FREE:
         raise DextagError(f"scene:joint {names.object_joint!r}: expected a free joint, found type {model.jnt_type[obj]}")
+    dist_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in names.fingertip_dist_sensors]
+    dist_adr = None
+    if len(dist_ids) == N_FINGERS and min(dist_ids) >= 0:
+        dist_adr = np.array([model.sensor_adr[i] for i in dist_ids], dtype=np.int64)
     act_qpos = np.array([model.jnt_qposadr[model.actuator_trnid[a, 0]] for a in range(model.nu)], dtype=np.int64)
     obj_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.object_body)
     return SimModel(
@@ -179,4 +189,5 @@ def prepare_model(spec: mujoco.MjSpec, names: SceneNames = SceneNames()) -> SimM
         object_qpos=int(model.jnt_qposadr[obj]), object_dof=int(model.jnt_dofadr[obj]),
         actuator_qpos=act_qpos,
         object_geoms=[g for g in range(model.ngeom) if model.geom_bodyid[g] == obj_body],
+        fingertip_dist_adr=dist_adr,
     )

@@ -67,6 +67,8 @@ class Readout:
         arm = [s[f"arm{i}"][0] for i in range(len(sim.arm_body_names))]
         self.arm_force_idx = torch.tensor([[a + 1, a + 2, a + 3] for a in arm], device=self.device)  # skip 'found'
         self.num_hand_bodies = nb
+        self.dist_adr = (torch.as_tensor(sim.fingertip_dist_adr, device=self.device)
+                         if sim.fingertip_dist_adr is not None else None)
 
     def _get(self, sd: Tensor, key: str) -> Tensor:
         a, b = self.sim.sensor[key]
@@ -88,8 +90,12 @@ class Readout:
         arm_force = sd[:, self.arm_force_idx].norm(dim=-1).sum(dim=-1)  # (N, n_arm, 3) -> (N,)
         table = self._get(sd, "table")[:, 1:4].norm(dim=-1)
         obj_pos, obj_quat = self._get(sd, "object_pos"), self._get(sd, "object_quat")
-        local = quat_apply(quat_conj(obj_quat)[:, None].expand(-1, fingertip.shape[1], 4),
-                           fingertip - obj_pos[:, None])
+        if self.dist_adr is not None:
+            dist = sd[:, self.dist_adr]
+        else:
+            local = quat_apply(quat_conj(obj_quat)[:, None].expand(-1, fingertip.shape[1], 4),
+                               fingertip - obj_pos[:, None])
+            dist = object_sdf(self.parts, local)
         bad = bad_worlds(qpos, qvel, self.sim)
         if failed is not None:
             bad |= failed.to(self.device)
@@ -101,7 +107,7 @@ class Readout:
             object_pos=obj_pos, object_quat=obj_quat,
             object_linvel=self._get(sd, "object_linvel"), object_angvel=self._get(sd, "object_angvel"),
             arm_contact_force=arm_force, table_force=table,
-            fingertip_dist=object_sdf(self.parts, local),
+            fingertip_dist=dist,
             hand_body_pos=hand[..., :3], hand_body_quat=hand[..., 3:],
             bad=bad,
         )
