@@ -1,0 +1,65 @@
+"""`dextag bench retarget [--frames 2000] [--data FILE.h5]`: retargeting throughput (frames/s, hand + arm).
+
+Without `--data` the frames are random robot hand/arm configurations (targets from FK, so the solve
+has an exact answer); with it, the first demo(s) of the file. Appends the result to BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from dextag.utils.bench import record
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="dextag bench retarget", description=__doc__)
+    p.add_argument("--frames", type=int, default=2000)
+    p.add_argument("--data", default=None, help="a dataset: benchmark on its demos instead of random frames")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-append", action="store_true", help="print only, do not append to BENCHMARKS.md")
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    from dextag.geometry import mat_to_quat
+    from dextag.retarget.kinematics import XARM_HOME
+    from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm, retarget_hand
+
+    hand, arm = default_chains()
+    cfg = RetargetConfig()
+    if args.data:
+        from dextag.data.store import open_dataset
+
+        ds = open_dataset(args.data)
+        tips, wp, wq = [], [], []
+        for d in ds:
+            tips.append(d.fingertip_pos), wp.append(d.wrist_pos), wq.append(d.wrist_quat)
+            if sum(len(x) for x in tips) >= args.frames:
+                break
+        tips, wp, wq = (np.concatenate(x)[:args.frames] for x in (tips, wp, wq))
+    else:
+        g = torch.Generator().manual_seed(args.seed)
+        q = hand.lower + (hand.upper - hand.lower) * torch.rand(args.frames, 20, generator=g, dtype=torch.float64)
+        tips = hand.fk(q).tip_pos.numpy()
+        qa = torch.tensor(XARM_HOME, dtype=torch.float64) + 0.3 * torch.randn(args.frames, 7, generator=g,
+                                                                              dtype=torch.float64)
+        pos, rot, _, _ = arm.fk(qa)
+        wp, wq = pos.numpy(), mat_to_quat(rot).numpy()
+    retarget_hand(tips[:50], hand, cfg)  # warm-up
+    t0 = time.perf_counter()
+    _, res, _, _ = retarget_hand(tips, hand, cfg)
+    t_hand = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    _, pe, _, bad = retarget_arm(wp, wq, arm, cfg)
+    t_arm = time.perf_counter() - t0
+    n = len(tips)
+    record("retarget", {
+        "frames": n, "source": args.data or "random FK targets", "threads": args.threads,
+        "frames_per_s": round(n / (t_hand + t_arm), 1), "hand_frames_per_s": round(n / t_hand, 1),
+        "arm_frames_per_s": round(n / t_arm, 1), "tip_residual_mean_mm": round(float(res.mean()) * 1000, 2),
+        "arm_unreachable_frames": int(bad.sum()), "note": "2-core CPU shared with 7 other engineers"},
+        append=not args.no_append)
+    return 0

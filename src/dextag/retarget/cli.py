@@ -1,0 +1,48 @@
+"""`dextag retarget IN.h5 --out OUT.h5`: kinematic retargeting of every demo to the 27-D robot reference.
+
+Fills `hand_qpos (T,20)` and `arm_qpos (T,7)` and stores residuals in the demo extras
+(`retarget_tip_residual (T,5)` m, `arm_palm_pos_error (T,)` m, `arm_palm_rot_error (T,)` rad,
+`arm_unreachable (T,)`). Prints a JSON summary and lists demos with unreachable frames.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import tyro
+
+from dextag.errors import DextagError
+
+
+@dataclass
+class RetargetArgs:
+    """Fingertips + wrist -> WUJI hand joints + xArm7 joints (batched damped least squares)."""
+
+    input: tyro.conf.Positional[Path]
+    """dataset to retarget"""
+    out: Path
+    """output dataset (a copy with the robot joint references)"""
+    seed: int = 0
+    """unused (the solve is deterministic); accepted like every command"""
+    no_scale: bool = False
+    """do not map the human hand size onto the robot's"""
+
+
+def main(argv: list[str]) -> int:
+    args = tyro.cli(RetargetArgs, args=argv, prog="dextag retarget")
+    if not args.input.exists():
+        raise DextagError(f"{args.input}: expected a dataset file, found nothing")
+    if args.out.resolve() == args.input.resolve():
+        raise DextagError(f"{args.out}: expected an output path different from the input")
+    from dextag.retarget.reference import RetargetConfig, retarget_dataset
+
+    summary = retarget_dataset(args.input, args.out, RetargetConfig(scale_fingertips=not args.no_scale))
+    bad = {k: v["unreachable_frames"] for k, v in summary["demos"].items() if v["unreachable_frames"]}
+    print(json.dumps({"out": str(args.out), "demos": len(summary["demos"]),
+                      "tip_residual_mean_mm": summary["tip_residual_mean_mm"],
+                      "unreachable_frames": summary["unreachable_frames"]}))
+    for demo_id, n in bad.items():
+        print(f"unreachable: {demo_id}: {n} frames with the palm off the wrist pose beyond tolerance")
+    return 0
