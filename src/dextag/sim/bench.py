@@ -7,7 +7,8 @@ rate of each phase reported, so load changes on a shared machine hit all phases 
 - physics: write ctrl, `substeps` physics steps (no read-out stage);
 - tactile: `Backend.step` + the tactile sensor's pose inputs + `TactileSensor.update`;
 - full: `Backend.step` + `Backend.state()` (the whole `SimState`) + `TactileSensor.update`.
-Steps = control steps summed over worlds. Controls: the home pose plus uniform noise (±0.05 rad arm,
+Steps = control steps summed over worlds. `*_cpu_time` ratios use process CPU seconds instead of wall
+seconds (robust to other jobs on a shared machine; they include any spinning of mujoco's thread pool). Controls: the home pose plus uniform noise (±0.05 rad arm,
 ±0.4 rad hand), 8 pre-drawn sets cycled. One JSON line per world count (the last one is the last count),
 each appended to BENCHMARKS.md through `dextag.utils.bench.record`.
 """
@@ -65,12 +66,14 @@ def _points(sim, seed: int):
         return standin_points(sim, seed=seed), "standin"
 
 
-def _rate(fn, n_steps: int, num_envs: int, sync) -> float:
-    t0 = time.perf_counter()
+def _rate(fn, n_steps: int, num_envs: int, sync) -> tuple[float, float]:
+    """(steps per wall second, steps per process-CPU second) of n_steps calls of fn."""
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n_steps):
         fn(k)
     sync()
-    return n_steps * num_envs / (time.perf_counter() - t0)
+    steps = n_steps * num_envs
+    return steps / (time.perf_counter() - t0), steps / max(time.process_time() - c0, 1e-9)
 
 
 def bench_one(args: Args, num_envs: int) -> dict:
@@ -111,10 +114,14 @@ def bench_one(args: Args, num_envs: int) -> dict:
     for k in range(args.warmup):
         full(k)
     rates: dict[str, list[float]] = {"physics": [], "tactile": [], "full": []}
+    cpu_rates: dict[str, list[float]] = {"physics": [], "tactile": [], "full": []}
     for _ in range(args.rounds):
         for name, fn in (("physics", physics), ("tactile", tactile), ("full", full)):
-            rates[name].append(_rate(fn, args.steps, num_envs, sync))
+            wall, cpu = _rate(fn, args.steps, num_envs, sync)
+            rates[name].append(wall)
+            cpu_rates[name].append(cpu)
     med = {k: statistics.median(v) for k, v in rates.items()}
+    cpu_med = {k: statistics.median(v) for k, v in cpu_rates.items()}
     bad = int(backend.state().bad.sum())
     return {
         "backend": args.backend, "envs": num_envs, "substeps": args.substeps,
@@ -127,6 +134,9 @@ def bench_one(args: Args, num_envs: int) -> dict:
         "object": args.object, "tactile_points": int(sensor.num_points), "points_source": source,
         "cull": args.cull, "worlds_touching": round(statistics.mean(active), 3) if active else 0.0,
         "threads": getattr(backend, "nthread", None), "torch_threads": torch.get_num_threads(), "device": str(backend.device), "bad_worlds": bad,
+        # per process-CPU second: less sensitive to other jobs on a shared machine than wall time
+        "full_over_physics_cpu_time": round(cpu_med["full"] / cpu_med["physics"], 3),
+        "tactile_over_physics_cpu_time": round(cpu_med["tactile"] / cpu_med["physics"], 3),
         "rounds": {k: [round(x, 1) for x in v] for k, v in rates.items()},
     }
 
