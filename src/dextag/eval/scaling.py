@@ -70,6 +70,9 @@ class ScalingConfig:
     """Override the budget's env count."""
     model: str = "paper"
     """Model size preset (`dextag.rl.config.MODEL_PRESETS`)."""
+    action_mode: str = "absolute"
+    """Env actions: `absolute` joint targets (the paper) or `residual` on the reference joints (starts at the
+    open-loop replay; ManipTrans' own policy is residual too). Both methods use the same mode."""
     max_per_object: int | None = None
     """Use at most this many trajectories per object (CPU-budget runs)."""
     seed: int = 0
@@ -225,7 +228,8 @@ def trend_note(rows: list[dict], sizes: list[int | str]) -> str:
     avgs = {r["method"]: r for r in rows if r["object"] == "avg"}
     for method, r in avgs.items():
         if math.isnan(r["delta"]):
-            out.append(f"Measured {method}: incomplete (missing groups), no Δ.")
+            why = "one group size" if len(sizes) < 2 else "incomplete (missing groups)"
+            out.append(f"Measured {method}: {why}, no Δ.")
             continue
         trend = "flat (|Δ| < 10 %)" if abs(r["delta"]) < 0.10 else ("falls" if r["delta"] < 0 else "rises")
         out.append(f"Measured {method}: avg " + " / ".join(_pct(r["values"][str(n)]) for n in sizes)
@@ -241,7 +245,7 @@ def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path):
 
     spec = METHODS[method]
     return TrainConfig(refs=str(cfg.refs), task=obj, variant=spec["variant"], seed=cfg.seed, split=str(split),
-                       budget=cfg.budget, num_envs=cfg.num_envs, device=cfg.device,
+                       budget=cfg.budget, num_envs=cfg.num_envs, device=cfg.device, action_mode=cfg.action_mode,
                        env_factory=spec["env_factory"], model=model_preset(cfg.model))
 
 
@@ -332,7 +336,8 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
     report = "\n\n".join([
         "# Scaling multi-trajectory fitting (OakInk2 format)",
         f"References: `{cfg.refs}`; objects {', '.join(f'{o} ({counts[o]})' for o in objects)}; "
-        f"budget `{cfg.budget}` per policy; model `{cfg.model}`; seed {cfg.seed}; {len(jobs)} policies trained.",
+        f"budget `{cfg.budget}` env steps per policy; model `{cfg.model}`; actions `{cfg.action_mode}`; "
+        f"seed {cfg.seed}; {len(jobs)} policies.",
         "Trajectory Completion (%) with n references per policy, each policy evaluated only on its own group.",
         format_table(rows, sizes), floor_line(results, objects, counts), trend_note(rows, sizes)])
     cfg.out.mkdir(parents=True, exist_ok=True)
