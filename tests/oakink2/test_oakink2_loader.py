@@ -15,7 +15,7 @@ from dextag.data.importers.oakink2 import (OAKINK2_FPS, Y_UP_TO_Z_UP, OakInk2Con
                                           list_primitives, palm_frame, resample, resample_quat)
 from dextag.data.oakink2_fixtures import SYNTHETIC_SKELETON, write_fixture
 from dextag.errors import DextagError
-from dextag.geometry import axis_angle_to_quat, quat_angle, quat_apply, quat_mul, quat_to_mat
+from dextag.geometry import axis_angle_to_quat, quat_angle, quat_apply, quat_to_mat
 
 PER_CATEGORY = {"cup": 2, "spoon": 1, "stick": 1}
 

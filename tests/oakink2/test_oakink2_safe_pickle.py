@@ -1,6 +1,5 @@
 """The restricted unpickler: values survive, hostile globals are refused before anything runs."""
 
-import io
 import os
 import pickle
 
