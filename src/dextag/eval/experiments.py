@@ -20,6 +20,7 @@ from pathlib import Path
 from dextag.envs.obs import VARIANTS
 from dextag.errors import DextagError
 from dextag.eval.jobs import Job, run_jobs
+from dextag.rl.budgets import resolve_budget
 from dextag.rl.config import TrainConfig, config_to_dict, model_preset
 from dextag.utils.atomic import write_text_atomic
 
@@ -37,7 +38,7 @@ class ExperimentArgs:
     out: str | None = None  # default results/<experiment>_<object>
     budget: str = "cpu"  # per run: smoke | cpu | gpu | paper | <env steps>
     num_envs: int | None = None
-    model: str = "paper"
+    model: str | None = None  # network preset; default: the budget's (rl.budgets)
     action_mode: str = "absolute"
     device: str = "cpu"
     workers: int = 1  # local process pool size (runs in parallel)
@@ -65,7 +66,7 @@ class SplitsArgs(ExperimentArgs):
 
 def _train_dict(a: ExperimentArgs, variant: str, seed: int, split: str | None) -> dict:
     cfg = TrainConfig(refs=a.refs, task=a.object, variant=variant, seed=seed, split=split, budget=a.budget,
-                      num_envs=a.num_envs, device=a.device, env_factory=a.env_factory, model=model_preset(a.model),
+                      num_envs=a.num_envs, device=a.device, env_factory=a.env_factory, model=model_preset(a.model or resolve_budget(a.budget).model),
                       action_mode=a.action_mode)
     cfg.check()
     return config_to_dict(cfg)

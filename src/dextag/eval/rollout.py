@@ -52,13 +52,13 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
     if env.num_envs < m:
         raise DextagError(f"evaluation: expected num_envs >= {m} references, found {env.num_envs}")
     n = env.num_envs
-    obs = env.reset()
     active = torch.zeros(n, dtype=torch.bool)
     active[:m] = True
     sums = {k: torch.zeros(n, dtype=torch.float64) for k in ("Obj", "Hand", "agree", "steps", "contact")}
     comp = torch.full((n,), math.nan, dtype=torch.float64)
     reasons: dict[str, int] = {}
-    with torch.inference_mode():
+    with torch.inference_mode():  # reset inside too: the env's buffers become inference tensors here
+        obs = env.reset()
         while active.any():
             obs, _, done, _ = env.step(act(obs))
             done = done.bool().cpu()

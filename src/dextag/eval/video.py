@@ -56,7 +56,14 @@ class TactileVideo:
             self.frames[i].append(np.concatenate([scene, map_image(ref_map), map_image(env.tactile_map[i])], axis=1))
 
     def write(self, folder: Path, ids: list[str], fps: float) -> list[Path]:
+        import shutil
+
         import mediapy
+
+        if shutil.which("ffmpeg") is None:  # no system ffmpeg: the binary shipped by imageio-ffmpeg
+            import imageio_ffmpeg
+
+            mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
 
         folder.mkdir(parents=True, exist_ok=True)
         out = []

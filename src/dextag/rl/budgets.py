@@ -4,15 +4,17 @@ A budget is a number of env steps (transitions, all envs together). `iterations(
 steps_per_env)` turns it into PPO iterations for rsl_rl. `--budget <int>` takes a raw env-step count
 with the `cpu` preset's env count.
 
-| preset  | env steps   | envs | steps/env | ≈ iterations | expected wall time |
-|---------|-------------|------|-----------|--------------|--------------------|
-| `smoke` | 2 × 8 × 16  | 16   | 8         | 2            | < 1 min anywhere (checks the wiring, learns nothing) |
-| `cpu`   | 1 228 800   | 128  | 24        | 400          | ≤ 1 h on 2 CPU cores at ≥ 350 env steps/s incl. learner (measured: see BENCHMARKS.md `ppo`) |
-| `gpu`   | 40 960 000  | 4096 | 24        | ~417         | ~1 h on one GPU at ~12k env steps/s (Warp backend) |
-| `paper` | 614 400 000 | 4096 | 24        | 6 250        | paper: 24 h on one L40S (614 M env steps) |
+| preset  | env steps   | envs | steps/env | iterations | model | expected wall time |
+|---------|-------------|------|-----------|------------|-------|--------------------|
+| `smoke` | 256         | 16   | 8         | 2          | small | < 1 min anywhere (checks the wiring, learns nothing) |
+| `cpu`   | 245 760     | 128  | 24        | 80         | small | ≤ 1 h on 2 CPU cores: measured ~80 env steps/s incl. learner with the small model on the shared, 5x-oversubscribed 2-core box (BENCHMARKS.md `ppo`); ~30 steps/s with the paper model |
+| `gpu`   | 40 960 000  | 4096 | 24        | 417        | paper | ~1 h on one GPU at ~12k env steps/s (Warp backend; estimate, not measured here) |
+| `paper` | 614 400 000 | 4096 | 24        | 6 250      | paper | the paper: 24 h on one L40S |
 
-The 1-GPU figures are estimates from the paper's 614 M steps / 24 h; the CPU figure is the budget the
-acceptance run is held to. Short-horizon tasks (`pen-pickup`, …) use the same presets.
+The 1-GPU figures are estimates from the paper's 614 M steps / 24 h (no GPU was available to measure);
+the CPU figure is the budget the acceptance run is held to. `model` is the network preset a budget
+uses unless `--model` says otherwise (`rl.config.MODEL_PRESETS`). Short-horizon tasks (`pen-pickup`, …)
+use the same presets.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ class Budget:
     num_envs: int
     steps_per_env: int
     wall_time: str  # expected, as documented above
+    model: str = "paper"  # default network preset (rl.config.MODEL_PRESETS)
 
     @property
     def iterations(self) -> int:
@@ -37,8 +40,8 @@ class Budget:
 
 
 BUDGETS: dict[str, Budget] = {
-    "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min"),
-    "cpu": Budget("cpu", 400 * 128 * 24, 128, 24, "<= 1 h on 2 CPU cores"),
+    "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min", model="small"),
+    "cpu": Budget("cpu", 80 * 128 * 24, 128, 24, "<= 1 h on 2 CPU cores", model="small"),
     "gpu": Budget("gpu", 40_960_000, 4096, 24, "~1 h on one GPU"),
     "paper": Budget("paper", 614_400_000, 4096, 24, "~24 h on one L40S"),
 }
@@ -60,4 +63,4 @@ def resolve_budget(spec: str) -> Budget:
     if steps <= 0:
         raise DextagError(f"--budget: expected one of {', '.join(BUDGETS)} or a positive env-step count, found {spec!r}")
     cpu = BUDGETS["cpu"]
-    return Budget(str(steps), steps, cpu.num_envs, cpu.steps_per_env, "see the cpu preset's rate")
+    return Budget(str(steps), steps, cpu.num_envs, cpu.steps_per_env, "see the cpu preset's rate", model=cpu.model)

@@ -9,6 +9,7 @@ import torch
 import tyro
 
 from dextag.errors import DextagError
+from dextag.rl.budgets import resolve_budget
 from dextag.rl.config import TrainConfig, model_preset
 from dextag.rl.train import resume, train
 
@@ -27,7 +28,7 @@ class TrainArgs:
     num_envs: int | None = None
     device: str = "cpu"
     action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.5 rad * a)
-    model: str = "paper"  # network sizes: paper (~1.6 M actor parameters) | small (tests, smoke runs)
+    model: str | None = None  # network sizes: paper (~1.6 M actor parameters) | small; default: the budget's
     out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
     resume: str | None = None  # RUN folder to continue
     quiet: bool = False  # no progress bar
@@ -53,7 +54,7 @@ def main(argv: list[str]) -> int:
         cfg = TrainConfig(refs=args.refs, task=args.task or args.object, variant=args.variant, seed=args.seed,
                           split=args.split, budget=args.budget, num_envs=args.num_envs, device=args.device,
                           env_factory=args.env_factory, save_every_s=args.save_every_s,
-                          model=model_preset(args.model), action_mode=args.action_mode)
+                          model=model_preset(args.model or resolve_budget(args.budget).model), action_mode=args.action_mode)
         run = train(cfg, args.out, progress=not args.quiet)
     print(f"run: {run}")
     return 0

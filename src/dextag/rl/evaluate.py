@@ -63,7 +63,8 @@ def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = 
     if hook is not None:
         summary["videos"] = [str(p) for p in hook.write(out_dir / "videos", result.ids, fps=1.0 / CONTROL_DT)]
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out_dir / f"{split}.json", json.dumps(summary, indent=1, default=_nan_none) + "\n")
+    summary = finite_or_none(summary)
+    write_text_atomic(out_dir / f"{split}.json", json.dumps(summary, indent=1) + "\n")
     _write_csv(out_dir / f"{split}.csv", result)
     close = getattr(env, "close", None)
     if close is not None:
@@ -71,5 +72,12 @@ def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = 
     return summary
 
 
-def _nan_none(x):
-    return None if isinstance(x, float) and math.isnan(x) else float(x)
+def finite_or_none(obj):
+    """The same structure with NaN / inf floats as None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_none(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
