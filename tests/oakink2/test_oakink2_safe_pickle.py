@@ -105,3 +105,24 @@ def test_import_command_on_a_hostile_annotation_exits_2_and_runs_nothing(tmp_pat
         assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
     assert not marker.exists()
     assert not out.exists()
+
+
+def test_fuzzed_pickles_give_a_value_or_a_clean_error():
+    """Bit flips and truncations of a real annotation-like pickle: never another exception, never a run."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    blob = pickle.dumps({"mocap_frame_id_list": [1, 2], "raw_mano": {1: {"rh__tsl": torch.zeros(1, 3)}},
+                         "obj_transf": {"O": {1: np.eye(4, dtype=np.float32)}}}, protocol=4)
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.integers(0, len(blob) - 1), st.integers(0, 255), st.integers(1, len(blob)))
+    def check(pos, value, cut):
+        data = bytearray(blob)
+        data[pos] = value
+        try:
+            safe_pickle.loads(bytes(data[:cut]))
+        except DextagError as err:
+            assert "\n" not in str(err)
+
+    check()
