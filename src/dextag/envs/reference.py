@@ -31,7 +31,7 @@ class ReferenceSet:
     joint_pos: Tensor  # (M,Tmax,27) rad: arm 7 then hand 20
     wrist_pos: Tensor  # (M,Tmax,3) m, world (robot palm frame `right_palm_link`)
     wrist_quat: Tensor  # (M,Tmax,4) wxyz, world
-    fingertip_local: Tensor  # (M,Tmax,5,3) m, wrist frame, thumb -> little
+    fingertip_local: Tensor  # (M,Tmax,5,3) m, wrist frame, thumb -> little (retargeted tips, see robot_fingertips)
     object_pos: Tensor  # (M,Tmax,3) m, world
     object_quat: Tensor  # (M,Tmax,4) wxyz, world
     tactile: Tensor  # (M,Tmax,768) float32 background-corrected reference map (zeros where absent)
@@ -183,6 +183,20 @@ def _resample_index(t_src: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarra
     return lo, hi, frac
 
 
+RETARGET_TIP_KEY = "retarget_tip_target"  # extras written by `dextag retarget`
+
+
+def robot_fingertips(d) -> np.ndarray:
+    """(T,5,3) m wrist frame: the fingertip targets the robot hand was retargeted to.
+
+    `dextag retarget` scales the human fingertips by the robot/human hand-size ratio and stores them as
+    `extras["retarget_tip_target"]`; the env tracks those (the human tips differ by the hand size, 2-5 cm
+    on the synthetic demonstrators). Without them the demo's own fingertips are used.
+    """
+    tips = d.extras.get(RETARGET_TIP_KEY) if d.extras else None
+    return d.fingertip_pos if tips is None else tips
+
+
 def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     """One demo's fields at the control rate as float32 tensors."""
     f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
@@ -191,7 +205,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
         "joint_pos": f32(np.concatenate([d.arm_qpos, d.hand_qpos], axis=-1)),
         "wrist_pos": f32(d.wrist_pos),
         "wrist_quat": f32(d.wrist_quat),
-        "fingertip_local": f32(d.fingertip_pos),
+        "fingertip_local": f32(robot_fingertips(d)),
         "object_pos": f32(d.object_pos),
         "object_quat": f32(d.object_quat),
         "tactile": f32(d.tactile.reshape(T, TACTILE_PIXELS)) if d.tactile is not None
