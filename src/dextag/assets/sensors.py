@@ -7,7 +7,8 @@ Per step the scene exposes (issue 3, contacts):
     (negative = penetration), capped at `DIST_CUTOFF`;
 (d) `object_contact_<body>`: (found, force (3,)) of the object against each hand body; `found` counts
     contacts. `HAND_BODY_REGION` maps the bodies to the glove regions (the palm body covers the four
-    `palm_*` regions; tactile points split it by position).
+    `palm_*` regions; tactile points split it by position);
+(e) `hand_object_mindist`: (found, dist) of the deepest hand-object contact (dist < 0 = penetration, m).
 """
 
 from __future__ import annotations
@@ -24,22 +25,23 @@ ARM_CONTACT_SENSORS = tuple(f"arm_contact_{b}" for b in X.ARM_BODIES)
 FINGERTIP_DIST_SENSORS = tuple(f"fingertip_dist_{i}" for i in range(1, 6))
 CONTACT_BODIES = (W.PALM_BODY,) + tuple(f"right_finger{f}_link{k}" for f in range(1, 6) for k in (2, 3, 4))
 OBJECT_CONTACT_SENSORS = tuple(f"object_contact_{b}" for b in CONTACT_BODIES)
+HAND_OBJECT_MINDIST_SENSOR = "hand_object_mindist"
 _LINK_REGION = {2: "proximal", 3: "middle", 4: "distal"}
 HAND_BODY_REGION: dict[str, str] = {
     W.PALM_BODY: "palm",
     **{f"right_finger{f}_link{k}": f"f{f}_{r}" for f in range(1, 6) for k, r in _LINK_REGION.items()},
 }
 
-_FOUND, _FORCE = 1, 2
-_NETFORCE = 3
+_FOUND, _FORCE, _DIST = 1, 2, 8
+_MINDIST, _NETFORCE = 1, 3
 
 
 def _contact_sensor(spec: mujoco.MjSpec, name: str, objtype, objname: str, reftype=None, refname: str = "",
-                    data: int = _FORCE) -> None:
+                    data: int = _FORCE, reduce: int = _NETFORCE) -> None:
     s = spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=objtype, objname=objname)
     if reftype is not None:
         s.reftype, s.refname = reftype, refname
-    s.intprm = [data, _NETFORCE, 1]
+    s.intprm = [data, reduce, 1]
 
 
 def add_scene_sensors(spec: mujoco.MjSpec, tip_geoms: list[str]) -> None:
@@ -54,6 +56,8 @@ def add_scene_sensors(spec: mujoco.MjSpec, tip_geoms: list[str]) -> None:
         s.cutoff = DIST_CUTOFF
     for name, hand_body in zip(OBJECT_CONTACT_SENSORS, CONTACT_BODIES):
         _contact_sensor(spec, name, body, hand_body, body, "object", data=_FOUND | _FORCE)
+    _contact_sensor(spec, HAND_OBJECT_MINDIST_SENSOR, mujoco.mjtObj.mjOBJ_XBODY, W.PALM_BODY, body, "object",
+                    data=_FOUND | _DIST, reduce=_MINDIST)
 
 
 def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
@@ -69,7 +73,8 @@ def read_contacts(model: mujoco.MjModel, sensordata: np.ndarray) -> dict[str, np
     """Reduce `sensordata (N, nsensordata)` to per-world quantities (numpy; the sim backend does the same in torch).
 
     Returns `arm_contact_force (N,)` N (sum of per-link net-force magnitudes), `table_force (N,)` N,
-    `fingertip_dist (N,5)` m, `object_contact (N, len(CONTACT_BODIES)) bool`.
+    `fingertip_dist (N,5)` m, `object_contact (N, len(CONTACT_BODIES)) bool`,
+    `hand_object_penetration (N,)` m (>= 0, depth of the deepest hand-object contact).
     """
     sl = sensor_slices(model)
     sd = np.atleast_2d(sensordata)
@@ -79,4 +84,12 @@ def read_contacts(model: mujoco.MjModel, sensordata: np.ndarray) -> dict[str, np
         "table_force": np.linalg.norm(sd[:, sl[TABLE_FORCE_SENSOR]], axis=-1),
         "fingertip_dist": np.stack([sd[:, sl[n]][:, 0] for n in FINGERTIP_DIST_SENSORS], axis=-1),
         "object_contact": np.stack([sd[:, sl[n]][:, 0] > 0 for n in OBJECT_CONTACT_SENSORS], axis=-1),
+        "hand_object_penetration": hand_object_penetration(model, sd),
     }
+
+
+def hand_object_penetration(model: mujoco.MjModel, sensordata: np.ndarray) -> np.ndarray:
+    """(N,) m >= 0: depth of the deepest contact between any hand geom and the object (0 if none)."""
+    sd = np.atleast_2d(sensordata)
+    found, dist = sd[:, sensor_slices(model)[HAND_OBJECT_MINDIST_SENSOR]].T
+    return np.where(found > 0, np.maximum(-dist, 0.0), 0.0)

@@ -9,6 +9,12 @@ grasp commanded inside the joint range squeezes weakly. `HandConfig.kp_scale` (d
 the same factor so the damping ratio keeps ~0.6-0.7 at ~sqrt(3) x the bandwidth) makes the hand hold the
 0.45 kg hammer in `tests/assets/test_grasp.py`; the force ranges stay the official efforts, so the hand is
 no stronger than the real one, only stiffer. `kp_scale=1` gives the official servo.
+
+Speed: the official model has no joint damping, and a saturated servo's kv is clipped with its force, so a
+random full-range target drives the fingers at 20-28 rad/s (the URDF limits are 8-13.6 rad/s) and, at the
+0.005 s step, fingertips tunnel up to 2 cm into objects. Passive damping effort / velocity limit caps the
+free-running speed near the real limits; with the contact time constant at 2 x dt this keeps hand-object
+penetration under 5 mm in `tests/assets/test_assets_physics.py`.
 """
 
 from __future__ import annotations
@@ -32,6 +38,10 @@ class HandConfig:
     kv_scale: float = 3.0  # x official sysid kv
     friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # sliding, torsional, rolling (skin-like pads)
     condim: int = 4  # torsional friction at the pads keeps a pinched pen from spinning
+    solref: tuple[float, float] = (0.01, 1.0)  # contact time constant 2 x dt: fast push-out after an impact
+    # passive joint damping = effort / (speed_fraction x URDF velocity limit): a saturated servo runs at most
+    # at that speed (the servo's own kv is clipped with its force). 0 disables the damping.
+    speed_fraction: float = 0.6
 
 
 def tip_geom_name(finger: int) -> str:
@@ -55,12 +65,14 @@ def _add_link(parent, finger: int, link: int, cfg: HandConfig):
     else:
         inertial = C.FINGER_LINK4_INERTIALS[finger] if link == 4 else C.FINGER_INERTIALS[link]
     _set_inertial(body, inertial)
+    damping = C.JOINT_EFFORT[joint] / (cfg.speed_fraction * C.JOINT_VELOCITY_LIMIT[joint]) if cfg.speed_fraction else 0.0
     body.add_joint(
         name=joint,
         type=mujoco.mjtJoint.mjJNT_HINGE,
         axis=C.JOINT_AXIS,
         range=C.JOINT_RANGE[joint],
         armature=C.JOINT_ARMATURE[joint],
+        damping=[damping, 0.0, 0.0],
         actfrcrange=(-C.JOINT_EFFORT[joint], C.JOINT_EFFORT[joint]),
     )
     if link == 1:  # no collision in the source; a visual block so the thumb base is drawn
@@ -79,6 +91,7 @@ def _add_link(parent, finger: int, link: int, cfg: HandConfig):
         rgba=LINK_RGBA[link],
         friction=cfg.friction,
         condim=cfg.condim,
+        solref=cfg.solref,
     )
     collision.set_group(g, "hand_link2" if link == 2 else "hand")
     if link == 4:
@@ -96,7 +109,7 @@ def add_hand(spec: mujoco.MjSpec, parent, cfg: HandConfig = HandConfig(), pos=(0
     _set_inertial(palm, C.PALM_INERTIAL)
     for name, (centre, half) in C.PALM_BOXES.items():
         g = palm.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=centre, size=half, rgba=PALM_RGBA,
-                          friction=cfg.friction, condim=cfg.condim)
+                          friction=cfg.friction, condim=cfg.condim, solref=cfg.solref)
         collision.set_group(g, "hand")
     for finger in range(1, 6):
         body = palm
