@@ -73,3 +73,13 @@ def test_file_without_references_is_a_clear_error(tmp_path):
     write_dataset(path, [example_demo("a", T=5)])
     with pytest.raises(DextagError, match="found none of 1; run `dextag retarget` first"):
         ReferenceSet.from_file(path)
+
+
+def test_retargeted_fingertip_targets_are_tracked_when_present():
+    d = reference_demo("a", 6)
+    d.extras["retarget_tip_target"] = 0.9 * d.fingertip_pos
+    refs = ReferenceSet.from_demos([d])
+    torch.testing.assert_close(refs.fingertip_local[0], torch.as_tensor(0.9 * d.fingertip_pos, dtype=torch.float32))
+    plain = ReferenceSet.from_demos([reference_demo("b", 6)])
+    torch.testing.assert_close(plain.fingertip_local[0],
+                               torch.as_tensor(reference_demo("b", 6).fingertip_pos, dtype=torch.float32))
