@@ -36,7 +36,7 @@ class ReferenceSet:
     object_quat: Tensor  # (M,Tmax,4) wxyz, world
     tactile: Tensor  # (M,Tmax,768) float32 background-corrected reference map (zeros where absent)
     has_tactile: Tensor  # (M,) bool
-    fingertip_dist: Tensor | None = None  # (M,Tmax,5) m, reference fingertip-object signed distance
+    fingertip_dist: Tensor | None = None  # (M,Tmax,5) m, human (mocap) fingertip-object signed distance
 
     FRAME_FIELDS = ("joint_pos", "wrist_pos", "wrist_quat", "fingertip_local", "object_pos", "object_quat",
                     "tactile", "fingertip_dist")
@@ -130,10 +130,11 @@ class ReferenceSet:
         lengths = torch.tensor([p["joint_pos"].shape[0] for p in per], dtype=torch.long)
         tmax = int(lengths.max())
         stacked = {k: torch.stack([_pad(p[k], tmax) for p in per]).to(device) for k in per[0]}
+        human_tips = stacked.pop("fingertip_human")
         refs = cls(ids=[d.demo_id for d in demos], object=objects[0], lengths=lengths.to(device),
                    has_tactile=torch.tensor([d.tactile is not None for d in demos], device=device), **stacked)
-        if object_parts is not None:
-            refs.fingertip_dist = reference_fingertip_dist(refs, object_parts)
+        if object_parts is not None:  # ManipTrans' label: the motion-capture (human) tips, not the scaled ones
+            refs.fingertip_dist = reference_fingertip_dist(refs, object_parts, human_tips)
         return refs
 
     @classmethod
@@ -206,6 +207,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
         "wrist_pos": f32(d.wrist_pos),
         "wrist_quat": f32(d.wrist_quat),
         "fingertip_local": f32(robot_fingertips(d)),
+        "fingertip_human": f32(d.fingertip_pos),
         "object_pos": f32(d.object_pos),
         "object_quat": f32(d.object_quat),
         "tactile": f32(d.tactile.reshape(T, TACTILE_PIXELS)) if d.tactile is not None
@@ -228,11 +230,15 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     return out
 
 
-def reference_fingertip_dist(refs: ReferenceSet, parts) -> Tensor:
-    """Signed distance (M,Tmax,5) m from the reference fingertips to the reference object's surface."""
+def reference_fingertip_dist(refs: ReferenceSet, parts, fingertip_local: Tensor | None = None) -> Tensor:
+    """Signed distance (M,Tmax,5) m from reference fingertips to the reference object's surface.
+
+    fingertip_local (M,Tmax,5,3) wrist frame; default `refs.fingertip_local`.
+    """
     from dextag.tactile.sdf import object_sdf
 
-    tips = ReferenceSet.fingertip_world(refs.wrist_pos, refs.wrist_quat, refs.fingertip_local)  # (M,T,5,3)
+    local_tips = refs.fingertip_local if fingertip_local is None else fingertip_local
+    tips = ReferenceSet.fingertip_world(refs.wrist_pos, refs.wrist_quat, local_tips)  # (M,T,5,3)
     local = inverse_transform_points(refs.object_pos, refs.object_quat, tips)
     M, T = tips.shape[:2]
     return object_sdf(parts, local.reshape(M * T * N_FINGERS, 3)).reshape(M, T, N_FINGERS)
