@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from dextag.tactile.sdf import SdfGrid, bounding_sphere, object_sdf
+from dextag.geometry import quat_normalize, quat_to_mat
+from dextag.tactile.sdf import SdfGrid, bounding_sphere, compile_parts, object_sdf, penetration_in_frames
 
 
 @dataclass
@@ -122,3 +123,22 @@ def test_bounding_sphere_contains_parts():
     inside = object_sdf(parts, pts) <= 0
     assert inside.any()
     assert ((pts[inside] - c).norm(dim=-1) <= r + 1e-6).all()
+
+
+def test_penetration_in_frames_equals_relu_of_minus_sdf():
+    """The sensor's fast path (frames composed per part, depth only) equals relu(-object_sdf) exactly."""
+    gen = torch.Generator().manual_seed(3)
+    s = math.sqrt(0.5)
+    parts = [P("cylinder", (0.015, 0.05), quat=(s, 0.0, s, 0.0)), P("box", (0.02, 0.01, 0.03), pos=(0.0, 0.0, 0.04)),
+             P("capsule", (0.01, 0.02), pos=(0.02, 0.0, 0.0)), P("sphere", (0.012,), pos=(-0.03, 0.01, 0.0)),
+             P("grid", (), pos=(0.0, 0.02, -0.01), grid=_sphere_grid(0.02, 21, 0.03))]
+    compiled = compile_parts(parts)
+    k, c = 64, 16
+    pts = torch.randn(k, c, 3, generator=gen) * 0.01
+    rot = quat_to_mat(quat_normalize(torch.randn(k, 4, generator=gen)))
+    origin = torch.randn(k, 3, generator=gen) * 0.02
+    fast = penetration_in_frames(compiled, pts, rot, origin)
+    p_obj = origin[:, None] + torch.einsum("kij,kcj->kci", rot, pts)
+    slow = (-object_sdf(compiled, p_obj)).clamp_min(0.0)
+    assert (slow > 0).sum() > 50
+    torch.testing.assert_close(fast, slow, atol=1e-6, rtol=1e-5)

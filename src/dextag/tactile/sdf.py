@@ -212,3 +212,43 @@ def bounding_sphere(parts: Sequence[Any]) -> tuple[Tensor, float]:
     center = centers.mean(dim=0)
     radius = float(((centers - center).norm(dim=-1) + radii).max())
     return center.to(compiled[0].bound_center.dtype), radius
+
+
+# --- penetration depth only (the sensor's hot path) -------------------------------------------------
+def _part_depth_local(part: _CompiledPart, x: Tensor, y: Tensor, z: Tensor) -> Tensor:
+    """max(−sdf, 0) of one part at part-frame coordinates (x, y, z) (each (…,)); no outside term needed."""
+    if part.type == "sphere":
+        return (part.size[0] - torch.sqrt(x * x + y * y + z * z)).clamp_min(0.0)
+    if part.type == "capsule":
+        dz = z - z.clamp(-part.size[1], part.size[1])
+        return (part.size[0] - torch.sqrt(x * x + y * y + dz * dz)).clamp_min(0.0)
+    if part.type == "cylinder":
+        radial = part.size[0] - torch.sqrt(x * x + y * y)
+        return torch.minimum(radial, part.size[1] - z.abs()).clamp_min(0.0)
+    if part.type == "box":
+        hx, hy, hz = part.size[:3]
+        return torch.minimum(torch.minimum(hx - x.abs(), hy - y.abs()), hz - z.abs()).clamp_min(0.0)
+    return (-sdf_grid(torch.stack([x, y, z], dim=-1), part.grid)).clamp_min(0.0)
+
+
+def penetration_in_frames(parts: Sequence[_CompiledPart], points: Tensor, rot: Tensor, origin: Tensor) -> Tensor:
+    """Penetration depth max(−sdf, 0) (m) of body-frame points under per-row frames, = relu(−object_sdf).
+
+    points (K,C,3) body frame; rot (K,3,3) body -> object; origin (K,3) body origin in the object frame.
+    Each part's frame is composed with (rot, origin) once per row, then the points go straight into the part
+    frame, one coordinate at a time (3x3 products as fused multiply-adds beat batched matmul here).
+    Returns (K,C) >= 0.
+    """
+    px, py, pz = points.unbind(-1)  # (K,C) each
+    out = None
+    for part in parts:
+        if part.identity:
+            a, b = rot, origin - part.pos.to(origin)
+        else:
+            rt = part.rot_t.to(rot)
+            a, b = rt @ rot, (origin - part.pos.to(origin)) @ rt.T
+        x, y, z = (b[:, i, None] + px * a[:, i, 0, None] + py * a[:, i, 1, None] + pz * a[:, i, 2, None]
+                   for i in range(3))
+        d = _part_depth_local(part, x, y, z)
+        out = d if out is None else torch.maximum(out, d)
+    return out

@@ -6,8 +6,8 @@ pixel reports the MEAN force of the points assigned to it (pixels without points
 
 Kernel/adapter split: `TactileSensor.update` is pure batched torch on poses given by the sim backend; it keeps
 no history. Culling: each body's points are split into patches of <= 32 nearby points; an (env, patch) pair
-is evaluated only when the patch's bounding sphere overlaps the object's bounding sphere (the object's parts
-in one sphere); the points of other pairs read 0 N without an SDF query.
+is evaluated point by point only when the object's SDF at the patch centre is below the patch's radius (+
+margin); the SDF is 1-Lipschitz, so the other pairs cannot touch and read 0 N.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from torch import Tensor
 
 from dextag.constants import TACTILE_COLS, TACTILE_PIXELS, TACTILE_ROWS, TACTILE_STIFFNESS
 from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_to_mat
-from dextag.tactile.sdf import bounding_sphere, compile_parts, object_sdf
+from dextag.tactile.sdf import compile_parts, object_sdf, penetration_in_frames
 
 
 @dataclass
@@ -97,13 +97,11 @@ class TactileSensor:
         self.patch_body = torch.as_tensor(pbody, device=device)  # (Q,)
         self.patch_center = torch.as_tensor(centers, dtype=dtype, device=device)  # (Q,3) body frame
         self.patch_radius = torch.as_tensor(radii + margin, dtype=dtype, device=device)  # (Q,)
-        self.pixel_of_index = torch.cat([self.point_pixel, torch.zeros(1, dtype=torch.long, device=device)])
-        self.valid_of_index = torch.cat([torch.ones(self.num_points, dtype=dtype, device=device),
-                                         torch.zeros(1, dtype=dtype, device=device)])
+        pixel_of_index = torch.cat([self.point_pixel, torch.zeros(1, dtype=torch.long, device=device)])
+        self.patch_pixel = pixel_of_index[self.patch_index]  # (Q,C) pixel of each slot (padding -> 0)
+        self.patch_valid = (self.patch_index < self.num_points).to(dtype)  # (Q,C) 1 = real point
         parts = getattr(object_spec, "parts", object_spec)
         self.parts = compile_parts(parts, device, dtype)
-        c, r = bounding_sphere(self.parts)
-        self.object_center, self.object_radius = c.to(device, dtype), float(r)
 
     def update(self, body_pos: Tensor, body_quat: Tensor, obj_pos: Tensor, obj_quat: Tensor) -> TactileData:
         """body_pos (N,B,3) m world, body_quat (N,B,4) wxyz world, obj_pos (N,3), obj_quat (N,4) -> TactileData."""
@@ -114,26 +112,30 @@ class TactileSensor:
         dt = self.dtype
         body_pos, body_quat = body_pos.to(dt), body_quat.to(dt)
         obj_pos, obj_quat = obj_pos.to(dt), obj_quat.to(dt)
-        # culling in the world frame: patch spheres vs the object's sphere, no rotation matrices for all pairs
+        # culling: the SDF is 1-Lipschitz, so a patch whose centre is farther from the surface than the patch
+        # radius cannot touch; one SDF query per (env, patch) instead of one per point
         patch_pos, patch_quat = body_pos[:, self.patch_body], body_quat[:, self.patch_body]  # (N,Q,3), (N,Q,4)
-        center = patch_pos + quat_apply(patch_quat, self.patch_center.expand_as(patch_pos))  # (N,Q,3)
-        obj_center = obj_pos + quat_apply(obj_quat, self.object_center.expand_as(obj_pos))  # (N,3)
-        gap2 = (center - obj_center[:, None]).square().sum(-1)
-        active = gap2 < (self.patch_radius + self.object_radius).square()  # (N,Q)
+        center = patch_pos + quat_apply(patch_quat, self.patch_center.expand_as(patch_pos))  # (N,Q,3) world
+        obj_inv = quat_conj(obj_quat)[:, None].expand(-1, center.shape[1], 4)
+        gap = object_sdf(self.parts, quat_apply(obj_inv, center - obj_pos[:, None]))  # (N,Q) m
+        active = gap < self.patch_radius  # (N,Q)
 
-        force = torch.zeros(n, self.num_points + 1, dtype=dt, device=self.device)
+        force = torch.zeros(n * (self.num_points + 1), dtype=dt, device=self.device)
         summed = torch.zeros(n * TACTILE_PIXELS, dtype=dt, device=self.device)
-        env, patch = active.nonzero(as_tuple=True)  # (K,) (env, patch) pairs that need an SDF query
-        if env.numel():
-            q_inv = quat_conj(obj_quat[env])  # (K,4) world -> object
-            rot = quat_to_mat(quat_mul(q_inv, patch_quat[env, patch]))  # (K,3,3) body -> object
-            origin = quat_apply(q_inv, patch_pos[env, patch] - obj_pos[env])  # (K,3) body origin, object frame
-            p_obj = torch.baddbmm(origin.unsqueeze(1), self.patch_points[patch], rot.transpose(1, 2))  # (K,C,3)
-            f = self.stiffness * (-object_sdf(self.parts, p_obj)).clamp_min(0.0)  # (K,C) N
-            idx = self.patch_index[patch]  # (K,C)
-            f = f * self.valid_of_index[idx]  # padded slots read 0
-            force[env[:, None], idx] = f
-            summed.index_add_(0, (env[:, None] * TACTILE_PIXELS + self.pixel_of_index[idx]).reshape(-1), f.reshape(-1))
+        pair = active.reshape(-1).nonzero().squeeze(1)  # (K,) flat (env, patch) pairs needing an SDF query
+        if pair.numel():
+            q = self.patch_body.numel()
+            env, patch = pair // q, pair % q
+            q_inv = quat_conj(obj_quat.index_select(0, env))  # (K,4) world -> object
+            rot = quat_to_mat(quat_mul(q_inv, patch_quat.reshape(-1, 4).index_select(0, pair)))  # body -> object
+            origin = quat_apply(q_inv, patch_pos.reshape(-1, 3).index_select(0, pair) - obj_pos.index_select(0, env))
+            depth = penetration_in_frames(self.parts, self.patch_points.index_select(0, patch), rot, origin)  # (K,C)
+            f = self.stiffness * depth * self.patch_valid.index_select(0, patch)  # (K,C) N; padded slots 0
+            slot = env[:, None] * (self.num_points + 1) + self.patch_index.index_select(0, patch)
+            force.index_copy_(0, slot.reshape(-1), f.reshape(-1))
+            cell = env[:, None] * TACTILE_PIXELS + self.patch_pixel.index_select(0, patch)
+            summed.index_add_(0, cell.reshape(-1), f.reshape(-1))
+        force = force.reshape(n, self.num_points + 1)
         pixel_map = summed.reshape(n, TACTILE_PIXELS) * self.pixel_inv_count
         return TactileData(force=force[:, : self.num_points], map=pixel_map.reshape(n, TACTILE_ROWS, TACTILE_COLS))
 
