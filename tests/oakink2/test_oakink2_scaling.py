@@ -122,3 +122,13 @@ def test_unknown_method_and_missing_references_are_clear_errors(refs_file, tmp_p
         sc.run_experiment(sc.ScalingConfig(refs=refs_file, method="hot", out=tmp_path))
     with pytest.raises(DextagError, match="expected retargeted references of spoon"):
         sc.run_experiment(sc.ScalingConfig(refs=refs_file, objects="spoon", out=tmp_path), runner=lambda *a: None)
+
+
+def test_each_method_trains_through_rl_train_with_its_env_factory(tmp_path):
+    cfg = sc.ScalingConfig(refs=tmp_path / "refs.h5", budget="smoke", model="small", action_mode="residual")
+    for method, factory in (("dextag", "dextag.rl.env_factory:make_env"),
+                            ("maniptrans", "dextag.envs.maniptrans:make_env")):
+        tcfg = sc.train_config(cfg, method, "cup", tmp_path / "split.json")
+        assert tcfg.env_factory == factory and tcfg.variant == "no_tactile"  # OakInk2 has no tactile signal
+        assert tcfg.task == "cup" and tcfg.split == str(tmp_path / "split.json") and tcfg.action_mode == "residual"
+        tcfg.check()
