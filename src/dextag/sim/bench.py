@@ -54,18 +54,6 @@ def _scene(obj_name: str):
     return build_scene(obj), obj
 
 
-def _points(sim, seed: int):
-    """The packaged tactile sample points, or (until they exist) a same-size stand-in on the hand geoms."""
-    try:
-        from dextag.tactile.points import tactile_points
-
-        return tactile_points(), "tactile.points"
-    except ImportError:
-        from dextag.sim.bench_points import standin_points
-
-        return standin_points(sim, seed=seed), "standin"
-
-
 def _rate(fn, n_steps: int, num_envs: int, sync) -> tuple[float, float]:
     """(steps per wall second, steps per process-CPU second) of n_steps calls of fn."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -79,13 +67,14 @@ def _rate(fn, n_steps: int, num_envs: int, sync) -> tuple[float, float]:
 def bench_one(args: Args, num_envs: int) -> dict:
     from dextag.sim import make_backend
     from dextag.sim.model import prepare_model
+    from dextag.tactile.points import tactile_points
     from dextag.tactile.sensor import TactileSensor
 
     spec, obj = _scene(args.object)
     sim = prepare_model(spec)
     kw = {"nthread": args.threads} if args.backend == "cpu" else {}
     backend = make_backend(args.backend, sim, num_envs, args.substeps, object_parts=obj.parts, **kw)
-    points, source = _points(sim, args.seed)
+    points = tactile_points()
     sensor = TactileSensor(points, obj, body_names=backend.hand_body_names, device=backend.device,
                            margin=0.002 if args.cull else 1e3)
     rng = np.random.default_rng(args.seed)
@@ -131,7 +120,7 @@ def bench_one(args: Args, num_envs: int) -> dict:
         "tactile_over_physics": round(med["tactile"] / med["physics"], 3),
         "full_over_physics": round(med["full"] / med["physics"], 3),
         "physics_substeps_per_s": round(med["physics"] * args.substeps, 1),
-        "object": args.object, "tactile_points": int(sensor.num_points), "points_source": source,
+        "object": args.object, "tactile_points": int(sensor.num_points),
         "cull": args.cull, "worlds_touching": round(statistics.mean(active), 3) if active else 0.0,
         "threads": getattr(backend, "nthread", None), "torch_threads": torch.get_num_threads(), "device": str(backend.device), "bad_worlds": bad,
         # per process-CPU second: less sensitive to other jobs on a shared machine than wall time

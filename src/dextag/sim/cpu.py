@@ -50,7 +50,6 @@ class CpuBackend:
         b = self.batch
         # bind every field we read BEFORE the first call (outputs bound later read zeros until the next call)
         self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        self._act = b.bind("act") if m.na else None
         self._sd = b.bind("sensordata")
         self.readout = Readout(self.sim, object_parts)
         self.hand_body_names = list(self.sim.hand_body_names)

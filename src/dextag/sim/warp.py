@@ -70,7 +70,6 @@ class WarpBackend:
         dw = self.dw
         self._qpos, self._qvel, self._ctrl = wp.to_torch(dw.qpos), wp.to_torch(dw.qvel), wp.to_torch(dw.ctrl)
         self._sd = wp.to_torch(dw.sensordata)
-        self._act = wp.to_torch(dw.act) if m.na else None
         if self.keyframe >= 0:
             self._home_qpos = torch.tensor(m.key_qpos[self.keyframe], dtype=torch.float32, device=self.device)
             self._home_qvel = torch.tensor(m.key_qvel[self.keyframe], dtype=torch.float32, device=self.device)
