@@ -45,6 +45,7 @@ def test_actor_and_critic_in_ppo_runner():
     assert isinstance(actor, TactileTCNActor) and isinstance(critic, TactileMLPCritic)
     obs = env.get_observations()
     assert actor(obs).shape == (8, 27)
+    assert actor(obs).abs().max() < 0.05  # near-zero initial mean action (residual mode = replay)
     assert critic(obs).shape == (8, 1)
     runner.learn(num_learning_iterations=2)
     n_actor = parameter_count(actor)

@@ -138,6 +138,12 @@ class TactileTCNActor(MLPModel):
                          obs_normalization=False, distribution_cfg=distribution_cfg)
         self.obs_normalization = obs_normalization
         self.encoder = encoder
+        # near-zero initial mean action: in residual mode the untrained policy replays the reference,
+        # in absolute mode it commands mid-range joints (the std part of the head is rsl_rl's)
+        last = [m for m in self.mlp.modules() if isinstance(m, nn.Linear)][-1]
+        with torch.no_grad():
+            last.weight[:output_dim].mul_(0.01)
+            last.bias[:output_dim].zero_()
 
     def _get_latent_dim(self) -> int:
         return self._encoder_latent_dim
