@@ -1,0 +1,78 @@
+import csv
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from toy_student_env import ToyStudentEnv, teacher  # noqa: E402
+
+from dextag.errors import DextagError
+from dextag.rl.distill import (DistillConfig, Distiller, PointNetEncoder, RunningNorm, StudentModelConfig,
+                               distill, load_student)
+
+SMALL = StudentModelConfig(hidden=(64, 64), future_latent=32, point_hidden=(16,), point_latent=32)
+
+
+def test_running_norm_matches_batch_statistics():
+    norm = RunningNorm(2, eps=0.0)
+    x = torch.tensor([[1.0, 10.0], [3.0, 10.0], [5.0, 16.0], [7.0, 16.0]])
+    norm.update(x[:1])
+    norm.update(x[1:])
+    torch.testing.assert_close(norm.mean, torch.tensor([4.0, 13.0]))
+    torch.testing.assert_close(norm.var, torch.tensor([5.0, 9.0]))
+    torch.testing.assert_close(norm(torch.tensor([[4.0, 16.0]])), torch.tensor([[0.0, 1.0]]))
+
+
+def test_pointnet_is_point_order_invariant():
+    enc = PointNetEncoder((8,), 16)
+    pts = torch.randn(2, 10, 3)
+    torch.testing.assert_close(enc(pts), enc(pts[:, torch.randperm(10)]))
+    assert enc(pts).shape == (2, 16)
+
+
+def test_beta_schedule_and_config_errors():
+    cfg = DistillConfig(beta0=1.0, beta_decay=0.5)
+    assert [cfg.beta(i) for i in range(3)] == [1.0, 0.5, 0.25]
+    with pytest.raises(DextagError, match="beta"):
+        DistillConfig(beta0=1.5).check()
+
+
+def test_dagger_learns_the_teacher_on_a_toy_env():
+    env = ToyStudentEnv(num_envs=32, length=20)
+    cfg = DistillConfig(iterations=6, steps_per_iter=16, epochs=4, batch_size=128, learning_rate=3e-3,
+                        beta_decay=0.6, model=SMALL)
+    d = Distiller(env, teacher, cfg)
+    obs = env.get_observations()
+    with torch.no_grad():
+        before = (d.student.act(obs) - teacher(obs)).square().mean().item()
+    d.learn(progress=False)
+    obs = env.get_observations()
+    with torch.no_grad():
+        after = (d.student.act(obs) - teacher(obs)).square().mean().item()
+    assert d.iteration == 6 and d.env_steps == 6 * 16 * 32
+    assert after < 0.2 * before, (before, after)
+
+
+def test_checkpoints_and_resume_continue_the_run(tmp_path):
+    run = tmp_path / "run"
+    cfg = DistillConfig(iterations=2, steps_per_iter=4, epochs=1, save_every_it=1, model=SMALL)
+    distill(cfg, run, progress=False, env=ToyStudentEnv(), teacher=teacher)
+    assert (run / "checkpoints" / "last.pt").is_file() and (run / "checkpoints" / "student_000002.pt").is_file()
+    with pytest.raises(DextagError, match="already exists"):
+        distill(cfg, run, progress=False, env=ToyStudentEnv(), teacher=teacher)
+    # raise the budget in the saved config, then resume: iterations continue from 2
+    import json
+
+    saved = json.loads((run / "distill_config.json").read_text())
+    saved["iterations"] = 4
+    (run / "distill_config.json").write_text(json.dumps(saved))
+    distill(cfg, run, resume=True, progress=False, env=ToyStudentEnv(), teacher=teacher)
+    rows = list(csv.DictReader(open(run / "progress.csv")))
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
+    assert int(rows[-1]["env_steps"]) == 4 * 4 * 16
+    student, loaded = load_student(run)
+    assert loaded.iterations == 4
+    obs = ToyStudentEnv().get_observations()
+    assert student.act(obs).shape == (16, 27)
