@@ -190,3 +190,12 @@ def test_a_diverged_world_terminates_alone_and_is_reset(make_env, hold_refs):
     assert env.t.tolist() == [2, 0, 2]  # world 1 restarted its reference
     _, _, done, _ = env.step(env.reference_action())
     assert not done.any()
+
+
+def test_table_force_curriculum_follows_training_steps_and_eval_uses_the_final_limit(make_env, hold_refs):
+    train = make_env(hold_refs(m=1, length=30), num_envs=2, table_force_step_offset=5_000)
+    _, _, _, extras = train.step(train.reference_action())
+    assert extras["log"]["curriculum/table_force_limit"] == pytest.approx(300.0 - 400.0 / 10_000)  # step 5001
+    ev = make_env(hold_refs(m=1, length=30), num_envs=2, mode="eval")
+    _, _, _, extras = ev.step(ev.reference_action())
+    assert extras["log"]["curriculum/table_force_limit"] == pytest.approx(50.0)

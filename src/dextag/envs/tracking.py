@@ -201,7 +201,7 @@ class TrackingEnv(VecEnv):
         terms = self._reward_terms(s, tac, target, action)
         reward = torch.nan_to_num(R.weighted_sum(terms, self.weights), nan=0.0, posinf=0.0, neginf=0.0)
         reasons = TERM.compute_terminations(s, target["fingertip_world"], target["object_pos"], target["object_quat"],
-                                            self.limits, self.common_step_counter, self.symmetry_axis)
+                                            self.limits, self.curriculum_step, self.symmetry_axis)
         reasons.update(self.extra_terminations(s, target, terms))
         terminated = TERM.any_termination(reasons)
         self.last_reward_terms, self.last_terminations = terms, reasons  # (N,) each: replay and evaluation
@@ -278,6 +278,13 @@ class TrackingEnv(VecEnv):
         self.history[ids] = step[:, None, :].expand(n_ids, CRITIC_HISTORY, HISTORY_STEP_DIM)
 
     # --- pieces ---------------------------------------------------------------------------------
+
+    @property
+    def curriculum_step(self) -> int:
+        """Step of the table-force curriculum: training steps so far; evaluation uses the final limit."""
+        if self.cfg.mode == "eval":
+            return int(self.limits.table_force_schedule[-1][0])
+        return self.common_step_counter
 
     def extra_terminations(self, s, target: dict[str, Tensor], terms: dict[str, Tensor]) -> dict[str, Tensor]:
         """Hook for configurations of this env (e.g. `envs.maniptrans`): more `{reason: (N,) bool}`.
@@ -415,7 +422,7 @@ class TrackingEnv(VecEnv):
         if n_done:
             for k, v in reasons.items():
                 log[f"termination/{k}"] = (v & done).sum() / n_done
-        log["curriculum/table_force_limit"] = TERM.table_force_limit(self.common_step_counter,
+        log["curriculum/table_force_limit"] = TERM.table_force_limit(self.curriculum_step,
                                                                      self.limits.table_force_schedule)
         return log
 
