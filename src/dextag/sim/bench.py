@@ -124,6 +124,8 @@ def bench_one(args: Args, num_envs: int) -> dict:
         "cull": args.cull, "worlds_touching": round(statistics.mean(active), 3) if active else 0.0,
         "threads": getattr(backend, "nthread", None), "torch_threads": torch.get_num_threads(), "device": str(backend.device), "bad_worlds": bad,
         # per process-CPU second: less sensitive to other jobs on a shared machine than wall time
+        "physics_steps_per_cpu_s": round(cpu_med["physics"], 1),
+        "full_steps_per_cpu_s": round(cpu_med["full"], 1),
         "full_over_physics_cpu_time": round(cpu_med["full"] / cpu_med["physics"], 3),
         "tactile_over_physics_cpu_time": round(cpu_med["tactile"] / cpu_med["physics"], 3),
         "rounds": {k: [round(x, 1) for x in v] for k, v in rates.items()},
