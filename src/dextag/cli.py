@@ -45,8 +45,16 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"error: unknown command {name!r}; expected one of: {', '.join(COMMANDS)}", file=sys.stderr)
         return 2
+    module_name = COMMANDS[name][0]
+    # argparse/tyro take their usage line from argv[0]: make it read `dextag <command>`.
+    sys.argv = [f"dextag {name}", *rest]
     try:
-        module = importlib.import_module(COMMANDS[name][0])
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as err:
+            if err.name and module_name.startswith(err.name):
+                raise DextagError(f"command {name!r} is not available in this install ({module_name} missing)") from None
+            raise
         code = module.main(rest)
     except DextagError as err:
         for line in str(err).splitlines() or [type(err).__name__]:

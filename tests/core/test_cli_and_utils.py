@@ -51,3 +51,10 @@ def test_dextag_error_is_one_line_through_cli(monkeypatch, capsys):
     monkeypatch.setattr(cli.importlib, "import_module", lambda name: mod)
     assert cli.main(["fake"]) == 2
     assert capsys.readouterr().err.strip() == "error: f.h5:demo0/t: expected increasing, found 3 > 2"
+
+
+def test_missing_command_module_is_a_one_line_error(monkeypatch, capsys):
+    monkeypatch.setitem(cli.COMMANDS, "ghost", ("dextag.no_such_module", ""))
+    assert cli.main(["ghost"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: command 'ghost' is not available in this install (dextag.no_such_module missing)"]
