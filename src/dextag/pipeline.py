@@ -35,8 +35,11 @@ class DemoConfig:
     """Measurement-noise level of the synthetic glove, tracker and pose estimator."""
     train_task: str = "pen-pickup"
     """Task the teacher is trained on (the short-horizon pickup task fits a CPU budget)."""
-    train_budget: str = "demo"
-    """PPO budget preset (see `dextag train --help`)."""
+    train_budget: str = "49152"
+    """PPO budget: a preset (smoke|cpu|gpu|paper) or env steps; 49152 = 16 iterations of 128 envs × 24 steps."""
+    action_mode: str = "residual"
+    """Teacher actions: `residual` (reference joints + correction) learns within a CPU demo budget;
+    `absolute` is the paper's setting and needs the `cpu`/`paper` budgets."""
     distill_budget: str = "demo"
     """DAgger budget preset."""
     seed: int = 0
@@ -76,12 +79,13 @@ def stages(cfg: DemoConfig) -> list[Stage]:
               ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], ["scene.png"]),
         Stage("train", "tactile-guided teacher (PPO)",
               ["train", "--task", cfg.train_task, "--refs", s(refs), "--budget", cfg.train_budget,
-               "--seed", s(cfg.seed), "--out", s(train)], [s(train)]),
-        Stage("eval", "evaluation vs the open-loop replay floor",
-              ["eval", s(train), "--video", "1", "--out", s(o / "eval")], ["eval"]),
+               "--action-mode", cfg.action_mode, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
+              [s(train)]),
+        Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "1"],
+              [s(train / "eval")]),
         Stage("distill", "DAgger student (tactile-free, point cloud)",
               ["distill", s(train), "--budget", cfg.distill_budget, "--out", s(o / "student")], ["student"]),
-        Stage("traj", "rule-based writing trajectory", ["traj", "write", "--text", "HELLO",
+        Stage("traj", "rule-based writing trajectory", ["traj", "pen", "--plan.text", "HELLO",
               "--out", s(o / "traj" / "hello.h5")], [s(o / "traj" / "hello.h5")]),
     ]
 
