@@ -6,8 +6,9 @@ pixel reports the MEAN force of the points assigned to it (pixels without points
 
 Kernel/adapter split: `TactileSensor.update` is pure batched torch on poses given by the sim backend; it keeps
 no history. Culling: each body's points are split into patches of <= 32 nearby points; an (env, patch) pair
-is evaluated point by point only when the object's SDF at the patch centre is below the patch's radius (+
-margin); the SDF is 1-Lipschitz, so the other pairs cannot touch and read 0 N.
+is evaluated point by point only when the body's bounding sphere meets the object's and the object's SDF at
+the patch centre is below the patch's radius (+ margin); the SDF is 1-Lipschitz, so the other pairs cannot
+touch and read 0 N.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from torch import Tensor
 
 from dextag.constants import TACTILE_COLS, TACTILE_PIXELS, TACTILE_ROWS, TACTILE_STIFFNESS
 from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_to_mat
-from dextag.tactile.sdf import compile_parts, object_sdf, penetration_in_frames
+from dextag.tactile.sdf import bounding_sphere, compile_parts, object_sdf, penetration_in_frames
 
 
 @dataclass
@@ -100,8 +101,19 @@ class TactileSensor:
         pixel_of_index = torch.cat([self.point_pixel, torch.zeros(1, dtype=torch.long, device=device)])
         self.patch_pixel = pixel_of_index[self.patch_index]  # (Q,C) pixel of each slot (padding -> 0)
         self.patch_valid = (self.patch_index < self.num_points).to(dtype)  # (Q,C) 1 = real point
+        b_count = len(self.body_names)
+        b_center, b_radius = np.zeros((b_count, 3)), np.zeros(b_count)
+        for b in range(b_count):
+            sel = pos[body_idx == b]
+            if len(sel):
+                b_center[b] = (sel.min(axis=0) + sel.max(axis=0)) / 2
+                b_radius[b] = np.linalg.norm(sel - b_center[b], axis=1).max()
+        self.body_center = torch.as_tensor(b_center, dtype=dtype, device=device)  # (B,3) body frame
+        self.body_radius = torch.as_tensor(b_radius + margin, dtype=dtype, device=device)  # (B,)
         parts = getattr(object_spec, "parts", object_spec)
         self.parts = compile_parts(parts, device, dtype)
+        c, r = bounding_sphere(self.parts)
+        self.object_center, self.object_radius = c.to(device, dtype), float(r)
 
     def update(self, body_pos: Tensor, body_quat: Tensor, obj_pos: Tensor, obj_quat: Tensor) -> TactileData:
         """body_pos (N,B,3) m world, body_quat (N,B,4) wxyz world, obj_pos (N,3), obj_quat (N,4) -> TactileData."""
@@ -112,24 +124,31 @@ class TactileSensor:
         dt = self.dtype
         body_pos, body_quat = body_pos.to(dt), body_quat.to(dt)
         obj_pos, obj_quat = obj_pos.to(dt), obj_quat.to(dt)
-        # culling: the SDF is 1-Lipschitz, so a patch whose centre is farther from the surface than the patch
-        # radius cannot touch; one SDF query per (env, patch) instead of one per point
-        patch_pos, patch_quat = body_pos[:, self.patch_body], body_quat[:, self.patch_body]  # (N,Q,3), (N,Q,4)
-        center = patch_pos + quat_apply(patch_quat, self.patch_center.expand_as(patch_pos))  # (N,Q,3) world
-        obj_inv = quat_conj(obj_quat)[:, None].expand(-1, center.shape[1], 4)
-        gap = object_sdf(self.parts, quat_apply(obj_inv, center - obj_pos[:, None]))  # (N,Q) m
-        active = gap < self.patch_radius  # (N,Q)
+        # culling, two stages: (1) body spheres vs the object's sphere, (N,B); (2) for the patches of near
+        # bodies, the object SDF at the patch centre vs the patch radius (the SDF is 1-Lipschitz, so a farther
+        # patch cannot touch). Only the surviving (env, patch) pairs are queried point by point.
+        body_c = body_pos + quat_apply(body_quat, self.body_center.expand_as(body_pos))  # (N,B,3) world
+        obj_c = obj_pos + quat_apply(obj_quat, self.object_center.expand_as(obj_pos))  # (N,3)
+        near = (body_c - obj_c[:, None]).square().sum(-1) < (self.body_radius + self.object_radius).square()
+        q, nb = self.patch_body.numel(), body_pos.shape[1]
+        pair = near[:, self.patch_body].reshape(-1).nonzero().squeeze(1)  # (K',) flat env * Q + patch
 
         force = torch.zeros(n * (self.num_points + 1), dtype=dt, device=self.device)
         summed = torch.zeros(n * TACTILE_PIXELS, dtype=dt, device=self.device)
-        pair = active.reshape(-1).nonzero().squeeze(1)  # (K,) flat (env, patch) pairs needing an SDF query
         if pair.numel():
-            q = self.patch_body.numel()
             env, patch = pair // q, pair % q
-            q_inv = quat_conj(obj_quat.index_select(0, env))  # (K,4) world -> object
-            rot = quat_to_mat(quat_mul(q_inv, patch_quat.reshape(-1, 4).index_select(0, pair)))  # body -> object
-            origin = quat_apply(q_inv, patch_pos.reshape(-1, 3).index_select(0, pair) - obj_pos.index_select(0, env))
-            depth = penetration_in_frames(self.parts, self.patch_points.index_select(0, patch), rot, origin)  # (K,C)
+            flat_body = env * nb + self.patch_body.index_select(0, patch)
+            pos_b = body_pos.reshape(-1, 3).index_select(0, flat_body)  # (K',3)
+            quat_b = body_quat.reshape(-1, 4).index_select(0, flat_body)  # (K',4)
+            q_inv = quat_conj(obj_quat.index_select(0, env))  # (K',4) world -> object
+            origin = quat_apply(q_inv, pos_b - obj_pos.index_select(0, env))  # body origin, object frame
+            q_rel = quat_mul(q_inv, quat_b)  # body -> object
+            center = origin + quat_apply(q_rel, self.patch_center.index_select(0, patch))
+            keep = (object_sdf(self.parts, center) < self.patch_radius.index_select(0, patch)).nonzero().squeeze(1)
+            env, patch = env.index_select(0, keep), patch.index_select(0, keep)
+            rot = quat_to_mat(q_rel.index_select(0, keep))  # (K,3,3)
+            depth = penetration_in_frames(self.parts, self.patch_points.index_select(0, patch), rot,
+                                          origin.index_select(0, keep))  # (K,C) m
             f = self.stiffness * depth * self.patch_valid.index_select(0, patch)  # (K,C) N; padded slots 0
             slot = env[:, None] * (self.num_points + 1) + self.patch_index.index_select(0, patch)
             force.index_copy_(0, slot.reshape(-1), f.reshape(-1))
