@@ -83,3 +83,11 @@ def test_retargeted_fingertip_targets_are_tracked_when_present():
     plain = ReferenceSet.from_demos([reference_demo("b", 6)])
     torch.testing.assert_close(plain.fingertip_local[0],
                                torch.as_tensor(reference_demo("b", 6).fingertip_pos, dtype=torch.float32))
+
+
+def test_unreachable_frames_are_not_start_frames():
+    d = reference_demo("a", 8)
+    d.extras["arm_unreachable"] = np.array([1, 1, 0, 0, 0, 1, 0, 0], np.int8)
+    refs = ReferenceSet.from_demos([d, reference_demo("b", 5)])
+    assert refs.start_ok[0].tolist() == [False, False, True, True, True, False, True, True]
+    assert refs.start_ok[1, :5].all()

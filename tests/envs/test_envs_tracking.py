@@ -199,3 +199,24 @@ def test_table_force_curriculum_follows_training_steps_and_eval_uses_the_final_l
     ev = make_env(hold_refs(m=1, length=30), num_envs=2, mode="eval")
     _, _, _, extras = ev.step(ev.reference_action())
     assert extras["log"]["curriculum/table_force_limit"] == pytest.approx(50.0)
+
+
+def test_training_starts_skip_frames_the_retargeter_could_not_reach(make_env, hold_refs):
+    refs = hold_refs(m=2, length=40)
+    refs.start_ok = torch.zeros(2, 40, dtype=torch.bool)
+    refs.start_ok[0, 10:12] = True  # reference 0: only frames 10, 11 are valid starts
+    refs.start_ok[1, 30:] = True  # reference 1: frames 30.. valid, the RSI span (90 % of 39) ends at 35
+    env = make_env(refs, num_envs=64, seed=2)
+    for _ in range(3):
+        starts0 = env.start[env.ref_idx == 0]
+        starts1 = env.start[env.ref_idx == 1]
+        assert set(starts0.tolist()) <= {10, 11} and len(starts0) > 0
+        assert set(starts1.tolist()) <= set(range(30, 36)) and len(starts1) > 0
+        env._reset_envs(torch.arange(64))
+
+
+def test_no_valid_start_falls_back_to_frame_zero(make_env, hold_refs):
+    refs = hold_refs(m=1, length=20)
+    refs.start_ok = torch.zeros(1, 20, dtype=torch.bool)
+    env = make_env(refs, num_envs=8)
+    assert (env.start == 0).all()

@@ -37,6 +37,7 @@ class ReferenceSet:
     tactile: Tensor  # (M,Tmax,768) float32 background-corrected reference map (zeros where absent)
     has_tactile: Tensor  # (M,) bool
     fingertip_dist: Tensor | None = None  # (M,Tmax,5) m, human (mocap) fingertip-object signed distance
+    start_ok: Tensor | None = None  # (M,Tmax) bool, frames fit for a training start (retarget reachable)
 
     FRAME_FIELDS = ("joint_pos", "wrist_pos", "wrist_quat", "fingertip_local", "object_pos", "object_quat",
                     "tactile", "fingertip_dist")
@@ -131,6 +132,7 @@ class ReferenceSet:
         tmax = int(lengths.max())
         stacked = {k: torch.stack([_pad(p[k], tmax) for p in per]).to(device) for k in per[0]}
         human_tips = stacked.pop("fingertip_human")
+        stacked["start_ok"] = stacked.pop("start_ok") > 0.5
         refs = cls(ids=[d.demo_id for d in demos], object=objects[0], lengths=lengths.to(device),
                    has_tactile=torch.tensor([d.tactile is not None for d in demos], device=device), **stacked)
         if object_parts is not None:  # ManipTrans' label: the motion-capture (human) tips, not the scaled ones
@@ -198,6 +200,15 @@ def robot_fingertips(d) -> np.ndarray:
     return d.fingertip_pos if tips is None else tips
 
 
+UNREACHABLE_KEY = "arm_unreachable"  # extras written by `dextag retarget`: (T,) 1 where the palm misses the wrist
+
+
+def start_frames_ok(d) -> np.ndarray:
+    """(T,) bool: frames where the retargeted arm reaches the wrist pose (training starts only there)."""
+    bad = d.extras.get(UNREACHABLE_KEY) if d.extras else None
+    return np.ones(d.num_frames, bool) if bad is None else ~np.asarray(bad).astype(bool)
+
+
 def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     """One demo's fields at the control rate as float32 tensors."""
     f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
@@ -208,6 +219,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
         "wrist_quat": f32(d.wrist_quat),
         "fingertip_local": f32(robot_fingertips(d)),
         "fingertip_human": f32(d.fingertip_pos),
+        "start_ok": f32(start_frames_ok(d)),
         "object_pos": f32(d.object_pos),
         "object_quat": f32(d.object_quat),
         "tactile": f32(d.tactile.reshape(T, TACTILE_PIXELS)) if d.tactile is not None
@@ -222,7 +234,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     for k, v in raw.items():
         if k in ("wrist_quat", "object_quat"):
             out[k] = quat_slerp(v[lo], v[hi], w)
-        elif k == "tactile":
+        elif k in ("tactile", "start_ok"):  # nearest frame
             out[k] = v[torch.where(w < 0.5, lo, hi)]
         else:
             ww = w.reshape((-1,) + (1,) * (v.dim() - 1))

@@ -239,7 +239,14 @@ class TrackingEnv(VecEnv):
             return ids % m, torch.zeros_like(ids)
         ref = torch.randint(0, m, (len(ids),), generator=self.generator, device=self.device)
         span = ((self.refs.lengths[ref] - 1).float() * self.cfg.rsi_max_start).long().clamp_min(1)
-        start = (torch.rand(len(ids), generator=self.generator, device=self.device) * span).long()
+        if self.refs.start_ok is None:
+            start = (torch.rand(len(ids), generator=self.generator, device=self.device) * span).long()
+            return ref, start
+        # uniform over the reference's valid start frames in [0, span); frame 0 if none is valid
+        frames = torch.arange(self.refs.max_len, device=self.device)
+        weight = (self.refs.start_ok[ref] & (frames[None] < span[:, None])).float()
+        weight[weight.sum(dim=1) == 0, 0] = 1.0
+        start = torch.multinomial(weight, 1, generator=self.generator).squeeze(1)
         return ref, start
 
     def _reset_envs(self, ids: Tensor) -> None:
