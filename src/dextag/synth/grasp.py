@@ -143,11 +143,13 @@ def _sdf_and_normal(obj: ObjectGeom, pts_obj: Tensor) -> tuple[Tensor, Tensor]:
 
 def contact_ik(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, q: Tensor, obj_pos: Tensor, obj_rot: Tensor,
                targets: Tensor, contact: Tensor, iters: int = 8, margin: float = 0.0005, pen_weight: float = 10.0,
-               reg: float = 1e-6, damping: float = 1e-4, pad_allow: float = 0.002) -> tuple[Tensor, Tensor]:
+               reg: float = 1e-6, damping: float = 1e-4, pad_allow: float = 0.002,
+               plane: tuple[Tensor, Tensor] | None = None) -> tuple[Tensor, Tensor]:
     """Pads of `contact` fingers (N,5 bool) to `targets` (N,5,3), every other hand sample pushed out of the object.
 
     All in the palm frame; object pose obj_pos (N,3), obj_rot (N,3,3). Returns q (N,20), pad residual (N,5).
     Gauss-Newton on  sum_contact |pad - target|^2 + w sum_samples max(margin - gap, 0)^2 + reg |q - q0|^2.
+    `plane` = (normal (N,3), offset (N,)) in the palm frame: the table, gap(p) = normal . p + offset, kept >= 0.
     """
     n = q.shape[0]
     q0 = q.clone()
@@ -181,6 +183,14 @@ def contact_ik(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, q: Tensor, 
         rows4 = (jp * nrm[:, :, None]).sum(-1) * joint_mask * active[..., None]  # (N,S,4)
         rows = torch.zeros(n, n_s, 20, dtype=q.dtype).scatter_(2, joint_idx.expand(n, n_s, 4), rows4)
         ep = (floor - gap) * active
+        if plane is not None:  # the table: every hand sample above it
+            pn, po = plane
+            pgap = (pts * pn[:, None]).sum(-1) + po[:, None] - geom.cap_r
+            pact = (pgap < margin).to(q.dtype)
+            prow4 = (jp * pn[:, None, None]).sum(-1) * joint_mask * pact[..., None]
+            prow = torch.zeros(n, n_s, 20, dtype=q.dtype).scatter_(2, joint_idx.expand(n, n_s, 4), prow4)
+            rows = torch.cat([rows, prow], 1)
+            ep = torch.cat([ep, (margin - pgap) * pact], 1)
         jt2 = jt.reshape(n, 15, 20)
         h = jt2.transpose(1, 2) @ jt2 + pen_weight * rows.transpose(1, 2) @ rows + (reg + damping) * eye
         g = (jt2.transpose(1, 2) @ et.reshape(n, 15, 1) + pen_weight * rows.transpose(1, 2) @ ep[..., None]
@@ -250,7 +260,7 @@ def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, templ
     along = (rel * axis_palm[:, None]).sum(-1, keepdim=True)
     along = along.clamp(-obj.handle_half + hand.pad_radius, obj.handle_half - hand.pad_radius)
     perp = rel - (rel * axis_palm[:, None]).sum(-1, keepdim=True) * axis_palm[:, None]
-    perp = perp + torch.tensor(template.up_bias, dtype=torch.float64)
+    perp = perp / perp.norm(dim=-1, keepdim=True).clamp_min(1e-9) + torch.tensor(template.up_bias, dtype=torch.float64)
     perp = perp - (perp * axis_palm[:, None]).sum(-1, keepdim=True) * axis_palm[:, None]
     u = perp / perp.norm(dim=-1, keepdim=True).clamp_min(1e-9)
     guess = centers[:, None] + along * axis_palm[:, None] + (obj.handle_radius + hand.pad_radius) * u

@@ -32,7 +32,7 @@ class HumanHandParams:
     segment_scale: tuple[tuple[float, ...], ...] = ((1.0,) * 4,) * 5  # (5,4): finger base, proximal, middle, distal
     skin: float = 1.05  # phalanx radius multiplier on top of `scale`
     pad_radius: float = 0.0095  # m, fingertip pad (robot 0.0075)
-    pad_solref: tuple[float, float] = (0.03, 1.0)  # softer than MuJoCo's default 0.02
+    pad_solref: tuple[float, float] = (0.025, 1.0)  # softer than MuJoCo default 0.02
 
     @classmethod
     def sample(cls, rng: np.random.Generator) -> "HumanHandParams":

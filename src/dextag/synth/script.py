@@ -43,7 +43,7 @@ class ObjectPlan:
 
 PLANS: dict[str, ObjectPlan] = {
     "pen": ObjectPlan(
-        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.5, 0.0, 0.0)),
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.2, 0.0, 0.0)),
         GraspTemplate("tripod", "tripod", (0, 1, 2)), (0.55, -0.14, 0.82), 0.0, "write"),
     "hammer": ObjectPlan(
         GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
@@ -54,7 +54,7 @@ PLANS: dict[str, ObjectPlan] = {
         GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
                       handle_s=-0.5), (0.0, 0.955, 0.296), 0.0, "stir"),
     "spoon": ObjectPlan(
-        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.5, 0.0, 0.0), handle_s=-0.3),
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.2, 0.0, 0.0), handle_s=-0.3),
         GraspTemplate("tripod", "tripod", (0, 1, 2), handle_s=-0.5), (0.55, -0.14, 0.82), 0.0, "scoop"),
     "cup": ObjectPlan(
         GraspTemplate("side", "power", (0, 1, 2, 3, 4), palm_contact=True),
@@ -413,8 +413,9 @@ class DemoScripter:
         near = (cap_gap.amin(1) < 0.003) | held.any(1)  # only frames where the hand is at the object
         if near.any():
             pad = self.hand.pad_chain.fk(q[near]).tip_pos
+            table = (wr[near][:, 2, :], wp[near][:, 2])  # world z in the palm frame
             q_new, _ = contact_ik(self.hand, self.geom, self.obj, q[near], rel_p[near], rel_r[near], pad, held[near],
-                                  iters=5)
+                                  iters=6, plane=table)
             q = q.clone()
             q[near] = release_penetrating(self.hand, self.geom, self.obj, q_new, rel_p[near], rel_r[near])
         lifted = torch.as_tensor(m.attached) & held.any(1)

@@ -1,0 +1,167 @@
+"""Physical-consistency replay of a synthetic demo in MuJoCo.
+
+The demonstrator's hand (`human_hand.build_human_spec`, palm as a mocap body) is driven along the recorded
+motion: the palm follows the true wrist pose (interpolated every physics step), the 20 finger joints are
+position servos on the true joint angles (human-strength gains). The object starts at its recorded pose and
+is free; the table is a plane at z = 0. Per frame the object's position and rotation error against the
+recorded object pose is measured (rotation about a symmetric object's axis ignored), and a demo passes
+when at least `min_frame_share` of its frames are within the paper's termination limits
+(`OBJECT_POS_LIMIT`, `OBJECT_ROT_LIMIT_DEG`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import torch
+
+from dextag.constants import OBJECT_POS_LIMIT, OBJECT_ROT_LIMIT_DEG
+from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_slerp
+from dextag.synth.human_hand import PALM_BODY, HumanHandParams, build_human_spec
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    timestep: float = 0.002
+    finger_kp: float = 8.0  # N m / rad (human-strength servo)
+    finger_kv: float = 0.25
+    finger_force: float = 2.5  # N m
+    friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # skin
+    min_frame_share: float = 0.8  # of frames within the limits for a demo to pass
+    squeeze: float = 0.12  # rad: held fingers are commanded this far past the recorded angles, into the object
+
+
+@dataclass
+class ReplayResult:
+    pos_error: np.ndarray  # (T,) m
+    rot_error_deg: np.ndarray  # (T,) deg
+    within: np.ndarray  # (T,) bool
+    share_within: float
+    passed: bool
+
+
+def params_from_row(row: np.ndarray) -> HumanHandParams:
+    """Inverse of the `human_hand` extras row [scale, skin, pad_radius, 20 segment scales]."""
+    seg = tuple(map(tuple, np.asarray(row[3:23]).reshape(5, 4)))
+    return HumanHandParams(scale=float(row[0]), segment_scale=seg, skin=float(row[1]), pad_radius=float(row[2]))
+
+
+def build_replay_model(params: HumanHandParams, object_name: str, cfg: ReplayConfig) -> mujoco.MjModel:
+    from dextag.assets import collision
+    from dextag.assets.objects import get_object
+    from dextag.assets.scene import add_object
+
+    spec = build_human_spec(params)
+    spec.option.timestep = cfg.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
+    palm = spec.body(PALM_BODY)
+    palm.mocap = True
+    for g in spec.geoms:
+        if g.contype or g.conaffinity:
+            g.friction = cfg.friction
+            g.conaffinity = collision.TABLE | collision.OBJECT  # soft human fingers may press on each other
+    for act in spec.actuators:
+        act.set_to_position(kp=cfg.finger_kp, kv=cfg.finger_kv)
+        act.forcerange = (-cfg.finger_force, cfg.finger_force)
+    for j in spec.joints:
+        j.actfrcrange = (-cfg.finger_force, cfg.finger_force)
+    floor = spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(1, 1, 0.01),
+                                    friction=(0.8, 0.005, 0.0001))
+    collision.set_group(floor, "table")
+    add_object(spec, get_object(object_name), (0.0, 0.0, 0.1), (1.0, 0.0, 0.0, 0.0))
+    return spec.compile()
+
+
+def rotation_error_deg(q_sim: np.ndarray, q_ref: np.ndarray, symmetry_axis) -> np.ndarray:
+    """Angle (deg) between object orientations; about `symmetry_axis` (object frame) ignored if given."""
+    a, b = torch.as_tensor(q_sim), torch.as_tensor(q_ref)
+    if symmetry_axis is None:
+        rel = quat_mul(quat_conj(b), a)
+        return np.degrees(2 * np.arccos(np.clip(np.abs(rel[:, 0].numpy()), 0, 1)))
+    ax = torch.as_tensor(np.asarray(symmetry_axis, dtype=np.float64)).expand(len(a), 3)
+    da, db = quat_apply(a, ax), quat_apply(b, ax)
+    return np.degrees(np.arccos(np.clip((da * db).sum(-1).numpy(), -1, 1)))
+
+
+def squeeze_offsets(demo, params: HumanHandParams, cfg: ReplayConfig) -> np.ndarray:
+    """(T,20) joint offsets that press each held finger's pad into the object (grip effort, not motion).
+
+    For finger f held at frame t: delta_f = squeeze * unit(J_f^T (-n)), n the object's outward normal at the pad.
+    """
+    from dextag.assets.objects import get_object
+    from dextag.geometry import quat_to_mat
+    from dextag.synth.grasp import _sdf_and_normal
+    from dextag.synth.human_hand import HumanHand
+    from dextag.synth.object_geom import ObjectGeom
+
+    ex = demo.extras
+    held = np.asarray(ex.get("held", ex["true_contact"])).astype(bool)
+    hand = HumanHand.build(params)
+    obj = ObjectGeom.from_spec(demo.object, get_object(demo.object))
+    q = torch.as_tensor(np.asarray(ex["true_hand_q"]), dtype=torch.float64)
+    wr = quat_to_mat(torch.as_tensor(np.asarray(ex["true_wrist_quat"])))
+    orr = quat_to_mat(torch.as_tensor(np.asarray(ex["true_object_quat"])))
+    rel_r = wr.transpose(1, 2) @ orr
+    rel_p = (wr.transpose(1, 2) @ (torch.as_tensor(np.asarray(ex["true_object_pos"]))
+                                   - torch.as_tensor(np.asarray(ex["true_wrist_pos"])))[..., None]).squeeze(-1)
+    fk = hand.pad_chain.fk(q)
+    jac = hand.pad_chain.tip_jacobian(fk)  # (T,5,3,4)
+    _, nrm = _sdf_and_normal(obj, (fk.tip_pos - rel_p[:, None]) @ rel_r)
+    n_palm = nrm @ rel_r.transpose(1, 2)  # (T,5,3)
+    d = (jac.transpose(-1, -2) @ (-n_palm)[..., None]).squeeze(-1)  # (T,5,4)
+    d = d / d.norm(dim=-1, keepdim=True).clamp_min(1e-9) * cfg.squeeze
+    return (d * torch.as_tensor(held)[..., None]).reshape(len(q), 20).numpy()
+
+
+def replay(demo, cfg: ReplayConfig = ReplayConfig()) -> ReplayResult:
+    """Replay one synthetic demo (needs the true_* and human_hand extras)."""
+    from dextag.assets.objects import get_object
+
+    ex = demo.extras
+    missing = [k for k in ("human_hand", "true_hand_q", "true_wrist_pos", "true_wrist_quat", "true_object_pos",
+                           "true_object_quat") if k not in ex]
+    if missing:
+        from dextag.errors import DextagError
+
+        raise DextagError(f"{demo.demo_id}: expected synthetic ground truth in extras, missing {', '.join(missing)}")
+    params = params_from_row(ex["human_hand"][0])
+    model = build_replay_model(params, demo.object, cfg)
+    data = mujoco.MjData(model)
+    wp, wq = np.asarray(ex["true_wrist_pos"]), np.asarray(ex["true_wrist_quat"])
+    wq = wq / np.linalg.norm(wq, axis=1, keepdims=True)
+    q = np.asarray(ex["true_hand_q"])
+    q_cmd = q + squeeze_offsets(demo, params, cfg)
+    op, oq = np.asarray(ex["true_object_pos"]), np.asarray(ex["true_object_quat"])
+    oq = oq / np.linalg.norm(oq, axis=1, keepdims=True)
+    jadr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")]
+    data.qpos[:20] = q[0]
+    data.qpos[jadr:jadr + 3] = op[0]
+    data.qpos[jadr + 3:jadr + 7] = oq[0]
+    data.mocap_pos[0], data.mocap_quat[0] = wp[0], wq[0]
+    data.ctrl[:] = q[0]
+    mujoco.mj_forward(model, data)
+    T = len(q)
+    dt_frame = 1.0 / demo.fps
+    sub = max(int(round(dt_frame / model.opt.timestep)), 1)
+    sim_p, sim_q = np.zeros((T, 3)), np.zeros((T, 4))
+    sim_p[0], sim_q[0] = op[0], oq[0]
+    u = torch.arange(1, sub + 1, dtype=torch.float64) / sub  # substep fractions
+    for k in range(1, T):
+        quats = quat_slerp(torch.as_tensor(wq[k - 1]).expand(sub, 4), torch.as_tensor(wq[k]).expand(sub, 4), u).numpy()
+        for s in range(sub):
+            a = float(u[s])
+            data.mocap_pos[0] = (1 - a) * wp[k - 1] + a * wp[k]
+            data.mocap_quat[0] = quats[s]
+            data.ctrl[:] = (1 - a) * q_cmd[k - 1] + a * q_cmd[k]
+            mujoco.mj_step(model, data)
+        sim_p[k] = data.qpos[jadr:jadr + 3]
+        sim_q[k] = data.qpos[jadr + 3:jadr + 7]
+    pos_err = np.linalg.norm(sim_p - op, axis=1)
+    rot_err = rotation_error_deg(sim_q, oq, get_object(demo.object).symmetry_axis)
+    within = (pos_err <= OBJECT_POS_LIMIT) & (rot_err <= OBJECT_ROT_LIMIT_DEG)
+    share = float(within.mean())
+    return ReplayResult(pos_err, rot_err, within, share, share >= cfg.min_frame_share)
