@@ -116,3 +116,16 @@ def test_budgets():
     for bad in ("nope", "-5", "0"):
         with pytest.raises(DextagError, match="--budget"):
             resolve_budget(bad)
+
+
+def test_torchrun_ranks_get_their_device_and_seed(monkeypatch):
+    from dextag.rl.config import TrainConfig
+    from dextag.rl.train import _per_rank
+
+    cfg = TrainConfig(device="cuda", seed=7)
+    assert _per_rank(cfg) is cfg  # no torchrun: unchanged
+    monkeypatch.setenv("WORLD_SIZE", "4")
+    monkeypatch.setenv("RANK", "2")
+    monkeypatch.setenv("LOCAL_RANK", "2")
+    ranked = _per_rank(cfg)
+    assert (ranked.device, ranked.seed) == ("cuda:2", 9)

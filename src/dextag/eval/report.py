@@ -76,6 +76,45 @@ def plot_ablation(rows: list[dict], labels: dict[str, str], path: Path) -> None:
     plt.close(fig)
 
 
+def read_progress(run: Path) -> list[dict]:
+    """The rows of a run's `progress.csv` as floats (empty list without the file)."""
+    path = Path(run) / "progress.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def plot_progress(run: Path, path: Path, floor: float | None = None, final: float | None = None) -> None:
+    """Learning curve of one run: training completion and mean episode reward vs env steps.
+
+    `floor` / `final`: eval completions (frame 0, deterministic) of the replay and of the final policy.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = read_progress(run)
+    steps = [r["env_steps"] for r in rows]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.3))
+    a1.plot(steps, [100 * r["completion"] for r in rows], label="training episodes (RSI, stochastic)")
+    if floor is not None:
+        a1.axhline(100 * floor, color="grey", ls="--", label="eval: open-loop replay floor")
+    if final is not None:
+        a1.axhline(100 * final, color="tab:green", ls="-.", label="eval: final policy (frame 0)")
+    a1.set_xlabel("env steps")
+    a1.set_ylabel("completion (%)")
+    a1.legend(fontsize=7)
+    a2.plot(steps, [r["mean_reward"] for r in rows], color="tab:orange")
+    a2.set_xlabel("env steps")
+    a2.set_ylabel("mean episode reward")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
 def plot_learning_curves(results: list[dict], key: str, labels: dict[str, str], path: Path) -> None:
     """Training completion (episode ends) vs env steps, one line per run, coloured by `tags[key]`."""
     import matplotlib
@@ -86,11 +125,7 @@ def plot_learning_curves(results: list[dict], key: str, labels: dict[str, str], 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     colours = {}
     for r in results:
-        progress = Path(r["run"]) / "progress.csv"
-        if not progress.exists():
-            continue
-        with open(progress, newline="") as f:
-            pts = [(int(x["env_steps"]), float(x["completion"])) for x in csv.DictReader(f) if x["completion"] != "nan"]
+        pts = [(x["env_steps"], x["completion"]) for x in read_progress(Path(r["run"])) if not math.isnan(x["completion"])]
         if not pts:
             continue
         group = str(r["tags"][key])

@@ -14,6 +14,7 @@ from pathlib import Path
 from dextag.constants import CONTROL_DT
 from dextag.errors import DextagError
 from dextag.eval.metrics import summarize
+from dextag.eval.report import plot_progress
 from dextag.eval.rollout import RolloutResult, rollout
 from dextag.rl.checkpoint import CONFIG_FILE
 from dextag.rl.config import load_config
@@ -63,6 +64,10 @@ def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = 
     if hook is not None:
         summary["videos"] = [str(p) for p in hook.write(out_dir / "videos", result.ids, fps=1.0 / CONTROL_DT)]
     out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    floor_mean = summary.get("replay_floor", {}).get("summary", {}).get("completion", {}).get("mean")
+    plot_progress(run, out_dir / "learning_curve.png", floor=floor_mean,
+                  final=summary["summary"]["completion"]["mean"])
     summary = finite_or_none(summary)
     write_text_atomic(out_dir / f"{split}.json", json.dumps(summary, indent=1) + "\n")
     _write_csv(out_dir / f"{split}.csv", result)

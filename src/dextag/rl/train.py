@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import importlib
 import io
 import json
 import math
+import os
 import random
 import signal
 import time
@@ -218,8 +220,22 @@ def write_config(run: Path, cfg: TrainConfig, train_cfg: dict) -> None:
     write_text_atomic(run / CONFIG_FILE, json.dumps(payload, indent=2) + "\n")
 
 
+def _rank() -> int:
+    """Global rank under torchrun (0 without it)."""
+    return int(os.environ.get("RANK", "0"))
+
+
+def _per_rank(cfg: TrainConfig) -> TrainConfig:
+    """Under torchrun (WORLD_SIZE > 1): `--device cuda` becomes `cuda:<LOCAL_RANK>`, seed + rank per process."""
+    if int(os.environ.get("WORLD_SIZE", "1")) <= 1:
+        return cfg
+    device = f"cuda:{os.environ.get('LOCAL_RANK', '0')}" if cfg.device == "cuda" else cfg.device
+    return dataclasses.replace(cfg, device=device, seed=cfg.seed + _rank())
+
+
 def build_runner(cfg: TrainConfig, run: Path, mode: str = "train") -> TeacherRunner:
     """The env (train references) and a fresh runner; the rsl_rl dict is deep-copied inside rsl_rl's runner."""
+    cfg = _per_rank(cfg)
     seed_everything(cfg.seed)
     env = resolve_factory(cfg.env_factory)(cfg, mode, split_ids(cfg.split, "train"))
     return TeacherRunner(env, rsl_rl_cfg(cfg, run_name=run.name), run, cfg)
@@ -229,10 +245,11 @@ def train(cfg: TrainConfig, run: Path | None = None, progress: bool = True) -> P
     """Train a new run in `run` (default `runs/<task>__<variant>__s<seed>__<time>`); returns its path."""
     cfg.check()
     run = Path(run) if run is not None else default_run_dir(cfg)
-    if (run / CONFIG_FILE).exists():
-        raise DextagError(f"{run}: a run already exists here; use --resume {run} or another --out")
-    run.mkdir(parents=True, exist_ok=True)
-    write_config(run, cfg, rsl_rl_cfg(cfg, run_name=run.name))
+    if _rank() == 0:  # torchrun: rank 0 owns the run folder
+        if (run / CONFIG_FILE).exists():
+            raise DextagError(f"{run}: a run already exists here; use --resume {run} or another --out")
+        run.mkdir(parents=True, exist_ok=True)
+        write_config(run, cfg, rsl_rl_cfg(cfg, run_name=run.name))
     runner = build_runner(cfg, run)
     with _sigterm_as_interrupt():
         runner.learn(cfg.resolved_budget().iterations, progress=progress)
