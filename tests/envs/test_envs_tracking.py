@@ -220,3 +220,17 @@ def test_no_valid_start_falls_back_to_frame_zero(make_env, hold_refs):
     refs.start_ok = torch.zeros(1, 20, dtype=torch.bool)
     env = make_env(refs, num_envs=8)
     assert (env.start == 0).all()
+
+
+def test_penetrating_starts_are_redrawn_when_enabled(make_env, hold_refs):
+    env = make_env(hold_refs(m=1, length=20), num_envs=4)
+    calls = []
+    place = env._place
+    env._place = lambda ids: (calls.append(len(ids)), place(ids))
+    env.cfg.rsi_retries, env.cfg.rsi_max_penetration = 2, -1.0  # every start "penetrates": redrawn twice
+    env._reset_envs(torch.arange(4))
+    assert calls == [4, 4, 4]
+    calls.clear()
+    env.cfg.rsi_max_penetration = 0.005  # the home pose does not touch the pen: no redraw
+    env._reset_envs(torch.arange(4))
+    assert calls == [4]

@@ -68,6 +68,11 @@ class TrackingEnvConfig:
     action_mode: str = "absolute"  # absolute: a in [-1,1] over ctrlrange | residual: ref joints + scale * a
     residual_scale: float = 0.5  # rad per unit action (residual mode)
     rsi_max_start: float = 0.9  # training starts uniformly in the first 90 % of a reference
+    # optional redraw of training starts whose fingertips sit deeper than this in the object (off by default:
+    # on the clean synthetic pen references 55 % of starts exceed 5 mm and redrawing biases RSI toward the
+    # approach; measured 2026-12-13)
+    rsi_max_penetration: float = 0.005  # m
+    rsi_retries: int = 0
     augment: aug_lib.AugmentConfig = field(default_factory=aug_lib.AugmentConfig)
     augment_in_eval: bool = False
     augment_arm_ik: bool = True  # re-solve the arm joints for the augmented start wrist (see augment.arm_joint_offset)
@@ -249,8 +254,23 @@ class TrackingEnv(VecEnv):
         start = torch.multinomial(weight, 1, generator=self.generator).squeeze(1)
         return ref, start
 
-    def _reset_envs(self, ids: Tensor) -> None:
-        """Reference state initialisation for envs `ids` (long indices)."""
+    def _reset_envs(self, ids: Tensor, retries: int | None = None) -> None:
+        """Reference state initialisation for envs `ids` (long indices).
+
+        Training: a start whose fingertips penetrate the object deeper than `rsi_max_penetration` (the
+        contact solver would eject it: a "speed" failure at the first step) is redrawn up to
+        `rsi_retries` times; the last draw stays.
+        """
+        retries = self.cfg.rsi_retries if retries is None else retries
+        self._place(ids)
+        if self.cfg.mode == "train" and retries > 0 and self.cfg.rsi_max_penetration > 0:
+            dist = self.backend.state().fingertip_dist[ids]
+            bad = ids[(dist.min(dim=-1).values < -self.cfg.rsi_max_penetration).to(ids.device)]
+            if bad.numel():
+                self._reset_envs(bad, retries - 1)
+
+    def _place(self, ids: Tensor) -> None:
+        """Draw a reference, start frame and augmentation for `ids` and put the worlds there."""
         ref, start = self._sample_starts(ids)
         self.ref_idx[ids], self.start[ids], self.t[ids] = ref, start, start
         self.episode_length_buf[ids] = 0
