@@ -227,10 +227,17 @@ def test_penetrating_starts_are_redrawn_when_enabled(make_env, hold_refs):
     calls = []
     place = env._place
     env._place = lambda ids: (calls.append(len(ids)), place(ids))
-    env.cfg.rsi_retries, env.cfg.rsi_max_penetration = 2, -1.0  # every start "penetrates": redrawn twice
+    env.cfg.rsi_retries = 2
     env._reset_envs(torch.arange(4))
-    assert calls == [4, 4, 4]
+    assert calls == [4]  # the home pose does not touch the pen: no redraw
     calls.clear()
-    env.cfg.rsi_max_penetration = 0.005  # the home pose does not touch the pen: no redraw
+    state = env.backend.state
+
+    def deep():  # every fingertip 1 cm inside the object
+        s = state()
+        s.fingertip_dist = torch.full_like(s.fingertip_dist, -0.01)
+        return s
+
+    env.backend.state = deep
     env._reset_envs(torch.arange(4))
-    assert calls == [4]
+    assert calls == [4, 4, 4]  # redrawn twice, then the last draw stays
