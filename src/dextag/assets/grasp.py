@@ -1,15 +1,21 @@
-"""Scripted pinch grasps used by the physical-plausibility test and `dextag scene show --pose grasp`.
+"""Scripted grasps for the physical-plausibility test and `dextag scene show --pose grasp`.
 
-A `PinchGrasp` holds thumb and index/middle joint targets at which the thumb pad and the index/middle pads
-face each other across the object (found offline by a grid search over the thumb's 4 and the index's 3
-flexion joints, pads = distal capsule end spheres). The script: hand pre-shaped open 8 cm above the
-object, descend, close past contact (the position servos then squeeze with force ≈ kp x overshoot,
-capped by the official efforts), lift `lift_height`, hold. Ring and little stay curled away.
+A script is the 27 joint targets at first contact, plus which hand joints open/close by how much. It runs
+from keyframe `home`: pre-shape open 8 cm above the grasp pose, descend (1 s), close (0.8 s, targets past
+contact so the position servos squeeze, capped by the official efforts), settle, lift `lift` m (1 s), hold.
+
+The contact poses were found offline by least squares on the MuJoCo FK over the arm and the thumb, index,
+middle (and ring) joints: pad centres (distal capsule end spheres) at the object's sides, pad normals
+facing it, every other hand geom >= 2 mm from the table and the object (`mj_geomDistance`).
+- `pen`: thumb against index + middle, 3 mm above the pen's axis; distal joints -0.4 / +0.3 rad.
+- `hammer`: thumb against index + middle + ring on the handle 9 cm from its middle, next to the head (the
+  centre of mass is at 9.7 cm), 4 mm *below* the handle's axis so the squeeze also cradles it (at or
+  above the axis the pads slide off when lifting); distal joints -0.3 / +0.4 rad.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -17,118 +23,124 @@ import numpy as np
 from dextag.assets import wuji_constants as W
 from dextag.assets.ik import palm_ik
 
-PAD_CENTRE = (-0.00105, 0.0, 0.0215)  # distal capsule end sphere, link4 frame (m)
+_LO = np.array([W.JOINT_RANGE[j][0] for j in W.HAND_JOINTS])
+_HI = np.array([W.JOINT_RANGE[j][1] for j in W.HAND_JOINTS])
 
 
 @dataclass(frozen=True)
-class PinchGrasp:
-    """Joint targets (rad) of a pinch and the grasp frame. thumb (4,), index = middle (j1, j3, j4)."""
+class GraspScript:
+    """Joint targets at first contact (27,) rad and the open/close offsets of the hand joints."""
 
-    thumb: tuple[float, float, float, float]
-    index: tuple[float, float, float]
-    open_delta: float = 0.45  # rad subtracted from the thumb/index flexion joints while approaching
-    close_delta: float = 0.35  # rad added past contact: the squeeze
-    grasp_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, object frame point the pinch centres on
-    axis_world: tuple[float, float, float] = (0.0, 1.0, 0.0)  # pinch line (thumb -> index) in the world
-    lift_height: float = 0.12  # m
+    contact: np.ndarray  # (27,) rad, arm (7) then hand (20)
+    flex: np.ndarray  # (20,) 0/1, hand joints that open and close
+    open_delta: float  # rad subtracted while approaching
+    close_delta: float  # rad added past contact: the squeeze
+    lift: float = 0.12  # m
+    timing: dict = field(default_factory=lambda: {"pre": 0.3, "descend": 1.0, "close": 0.8, "settle": 0.2,
+                                                   "lift": 1.0})
 
-    def hand_qpos(self, delta: float = 0.0) -> np.ndarray:
-        """(20,) rad: the pinch with flexion joints offset by `delta` (negative = more open), clipped."""
-        q = np.zeros(20)
-        q[0:4] = self.thumb
-        q[2:4] += delta
-        q[0] += 0.5 * delta
-        for f in (2, 3):
-            j1, j3, j4 = self.index
-            q[(f - 1) * 4:(f - 1) * 4 + 4] = (j1, 0.0, j3 + delta, j4 + delta)
-        for f in (4, 5):
-            q[(f - 1) * 4:(f - 1) * 4 + 4] = (1.5, 0.0, 1.4, 1.4)
-        lo = np.array([W.JOINT_RANGE[j][0] for j in W.HAND_JOINTS])
-        hi = np.array([W.JOINT_RANGE[j][1] for j in W.HAND_JOINTS])
-        return np.clip(q, lo, hi)
+    @property
+    def arm_grasp(self) -> np.ndarray:
+        return self.contact[:7]
+
+    @property
+    def hand_open(self) -> np.ndarray:
+        return np.clip(self.contact[7:] - self.open_delta * self.flex, _LO, _HI)
+
+    @property
+    def hand_close(self) -> np.ndarray:
+        return np.clip(self.contact[7:] + self.close_delta * self.flex, _LO, _HI)
 
 
-def pinch_frame(model_hand: mujoco.MjModel, q_hand: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Palm-frame pinch midpoint (3,) m, pinch direction u (3,) (thumb pad -> index pad) and an 'up' (3,).
-
-    `up` points from the midpoint towards the palm, orthogonal to u: the grasp keeps it vertical.
-    """
-    data = mujoco.MjData(model_hand)
-    data.qpos[:] = q_hand
-    mujoco.mj_kinematics(model_hand, data)
-    pads = []
-    for f in (1, 2):
-        b = model_hand.body(f"right_finger{f}_link4").id
-        pads.append(data.xpos[b] + data.xmat[b].reshape(3, 3) @ np.array(PAD_CENTRE))
-    mid = (pads[0] + pads[1]) / 2
-    u = (pads[1] - pads[0]) / np.linalg.norm(pads[1] - pads[0])
-    up = np.array([0.0, 0.0, 0.05]) - mid
-    up -= u * (up @ u)
-    return mid, u, up / np.linalg.norm(up)
+def _flex(*hand_indices: int) -> np.ndarray:
+    mask = np.zeros(20)
+    mask[list(hand_indices)] = 1.0
+    return mask
 
 
-def grasp_palm_pose(model_hand, grasp: PinchGrasp, q_contact: np.ndarray, target_world: np.ndarray):
-    """World palm (pos (3,), quat (4,) wxyz) putting the pinch midpoint at `target_world`, pinch along `axis_world`."""
-    mid, u, up = pinch_frame(model_hand, q_contact)
-    a = np.asarray(grasp.axis_world, float)
-    a /= np.linalg.norm(a)
-    z = np.array([0.0, 0.0, 1.0])
-    palm_basis = np.column_stack([u, up, np.cross(u, up)])
-    world_basis = np.column_stack([a, z, np.cross(a, z)])
-    rot = world_basis @ palm_basis.T  # palm -> world
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, rot.ravel())
-    return target_world - rot @ mid, quat
+SCRIPTS: dict[str, GraspScript] = {
+    "pen": GraspScript(
+        contact=np.array([-0.77427, 1.37414, 0.64083, 1.95566, -2.87899, -1.56693, -3.34336,  # arm
+                          1.6033, 0.07461, -0.26239, -0.4699,  # thumb
+                          1.07388, 0.0, 0.29716, 0.52203, 0.66962, 0.0, 0.94964, 0.19952,  # index, middle
+                          1.5, 0.0, 1.4, 1.4, 1.5, 0.0, 1.4, 1.4]),  # ring, little curled away
+        flex=_flex(2, 3, 6, 7, 10, 11),  # thumb, index, middle joint3/joint4
+        open_delta=0.4,
+        close_delta=0.3,
+    ),
+    "hammer": GraspScript(
+        contact=np.array([0.13845, 0.83948, 0.418, 1.37306, -1.45117, 1.75146, -0.91778,  # arm
+                          1.58643, 0.44287, -0.4642, -0.4699,  # thumb
+                          0.30172, 0.0, 0.97258, 0.33922, 0.62775, 0.0, 0.60679, 0.34283,  # index, middle
+                          0.81293, 0.0, 0.27576, 0.40959, 1.5, 0.0, 1.4, 1.4]),  # ring, little curled
+        flex=_flex(2, 3, 6, 7, 10, 11, 14, 15),  # thumb, index, middle, ring joint3/joint4
+        open_delta=0.3,
+        close_delta=0.4,
+        lift=0.15,  # the hammer hangs head-down a little: its lowest point ends > 10 cm above the table
+    ),
+}
 
 
 @dataclass
 class GraspResult:
     t: np.ndarray  # (T,) s
-    object_pos: np.ndarray  # (T,3) m world
+    object_pos: np.ndarray  # (T,3) m, world
+    object_quat: np.ndarray  # (T,4) wxyz
     rest_pos: np.ndarray  # (3,) m
-    hold_start: float  # s, when the lift ended
-    ik_error: float
+    hold_start: float  # s, end of the lift
+    ik_error: float  # m + rad, worst of the two IK solves (pre-grasp, lift)
+    key_qpos: list[np.ndarray]  # qpos at the end of every phase
+
+    def hold(self) -> np.ndarray:
+        """Mask (T,) of the hold phase."""
+        return self.t > self.hold_start
 
 
-def run_grasp(model: mujoco.MjModel, model_hand: mujoco.MjModel, grasp: PinchGrasp, hold: float = 2.0,
-              record_qpos: bool = False) -> tuple[GraspResult, list[np.ndarray]]:
-    """Simulate the script on a scene model from keyframe `home`; returns the object track (+ key qpos)."""
+def _palm_pose(model: mujoco.MjModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    data = mujoco.MjData(model)
+    data.qpos[:27] = q
+    mujoco.mj_kinematics(model, data)
+    b = model.body(W.PALM_BODY).id
+    return data.xpos[b].copy(), data.xquat[b].copy()
+
+
+def run_grasp(model: mujoco.MjModel, script: GraspScript, hold: float = 2.0) -> GraspResult:
+    """Simulate `script` on a scene model (from `build_scene`) starting at keyframe `home`."""
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
     mujoco.mj_forward(model, data)
     obj = model.body("object").id
     rest = data.xpos[obj].copy()
-    target = rest + data.xmat[obj].reshape(3, 3) @ np.asarray(grasp.grasp_offset)
-    q_contact, q_open, q_close = grasp.hand_qpos(), grasp.hand_qpos(-grasp.open_delta), grasp.hand_qpos(grasp.close_delta)
-    palm_pos, palm_quat = grasp_palm_pose(model_hand, grasp, q_contact, target)
+    arm_grasp = np.asarray(script.arm_grasp, float)
+    palm_pos, palm_quat = _palm_pose(model, np.concatenate([arm_grasp, script.hand_open]))
     up = np.array([0.0, 0.0, 1.0])
-    q_pre, e1 = palm_ik(model, palm_pos + 0.08 * up, palm_quat, q_hand=q_open)
-    q_grasp, e2 = palm_ik(model, palm_pos, palm_quat, q_arm0=q_pre, q_hand=q_open)
-    q_lift, e3 = palm_ik(model, palm_pos + grasp.lift_height * up, palm_quat, q_arm0=q_grasp, q_hand=q_close)
-    data.qpos[:7], data.qpos[7:27] = q_pre, q_open
-    data.ctrl[:7], data.ctrl[7:] = q_pre, q_open
+    arm_pre, e1 = palm_ik(model, palm_pos + 0.08 * up, palm_quat, q_arm0=arm_grasp, q_hand=script.hand_open)
+    arm_lift, e2 = palm_ik(model, palm_pos + script.lift * up, palm_quat, q_arm0=arm_grasp, q_hand=script.hand_close)
+    errors = [e1, e2]
+    data.qpos[:7], data.qpos[7:27] = arm_pre, script.hand_open
+    data.ctrl[:7], data.ctrl[7:] = arm_pre, script.hand_open
     dt = model.opt.timestep
-    t, track, keys = [], [], []
+    t, pos, quat, keys = [], [], [], []
 
     def phase(duration, arm0, arm1, hand0, hand1):
         n = max(1, int(round(duration / dt)))
         for i in range(n):
             s = (i + 1) / n
-            s = s * s * (3 - 2 * s)
+            s = s * s * (3 - 2 * s)  # smoothstep
             data.ctrl[:7] = arm0 + (arm1 - arm0) * s
             data.ctrl[7:] = hand0 + (hand1 - hand0) * s
             mujoco.mj_step(model, data)
             t.append(data.time)
-            track.append(data.xpos[obj].copy())
-        if record_qpos:
-            keys.append(data.qpos.copy())
+            pos.append(data.xpos[obj].copy())
+            quat.append(data.xquat[obj].copy())
+        keys.append(data.qpos.copy())
 
-    phase(0.3, q_pre, q_pre, q_open, q_open)
-    phase(1.0, q_pre, q_grasp, q_open, q_open)
-    phase(0.8, q_grasp, q_grasp, q_open, q_close)
-    phase(0.2, q_grasp, q_grasp, q_close, q_close)
-    phase(1.0, q_grasp, q_lift, q_close, q_close)
+    tm, ho, hc = script.timing, script.hand_open, script.hand_close
+    phase(tm["pre"], arm_pre, arm_pre, ho, ho)
+    phase(tm["descend"], arm_pre, arm_grasp, ho, ho)
+    phase(tm["close"], arm_grasp, arm_grasp, ho, hc)
+    phase(tm["settle"], arm_grasp, arm_grasp, hc, hc)
+    phase(tm["lift"], arm_grasp, arm_lift, hc, hc)
     hold_start = data.time
-    phase(hold, q_lift, q_lift, q_close, q_close)
-    result = GraspResult(np.array(t), np.array(track), rest, hold_start, max(e1, e2, e3))
-    return result, keys
+    phase(hold, arm_lift, arm_lift, hc, hc)
+    return GraspResult(np.array(t), np.array(pos), np.array(quat), rest, hold_start, max(errors), keys)

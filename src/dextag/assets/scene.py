@@ -47,20 +47,22 @@ class SceneConfig:
     table_center_xy: tuple[float, float] = (-0.1, 0.0)  # m
     table_friction: tuple[float, float, float] = (0.8, 0.005, 0.0001)
     object_solref: tuple[float, float] = (0.01, 1.0)  # as the hand's: stiff hand-object contacts at dt = 0.005
+    object_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     object_xy: tuple[float, float] = (0.0, 0.0)  # m, world, resting pose in `home`
     object_yaw: float = 0.0  # rad
     arm: ArmConfig = field(default_factory=ArmConfig)
     hand: HandConfig = field(default_factory=HandConfig)
 
 
-def add_object(spec: mujoco.MjSpec, obj: ObjectSpec, pos, quat, solref=(0.02, 1.0)) -> None:
+def add_object(spec: mujoco.MjSpec, obj: ObjectSpec, pos, quat, solref=(0.02, 1.0),
+               solimp=(0.9, 0.95, 0.001, 0.5, 2.0)) -> None:
     """Body `object` with free joint `object_free`, one geom per part (grid parts: their convex hulls)."""
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=pos, quat=quat)
     body.add_freejoint(name=OBJECT_JOINT)
     for k, (part, mass) in enumerate(zip(obj.parts, obj.part_masses())):
         for j, (geom_kw, share) in enumerate(_part_geoms(spec, obj.name, k, part)):
             g = body.add_geom(name=f"object_part{k}" + (f"_{j}" if j else ""), friction=obj.friction,
-                              rgba=(0.85, 0.35, 0.2, 1.0), solref=solref, **geom_kw)
+                              rgba=(0.85, 0.35, 0.2, 1.0), solref=solref, solimp=solimp, **geom_kw)
             g.mass = mass * share
             collision.set_group(g, "object")
 
@@ -124,7 +126,7 @@ def build_scene(object: str | ObjectSpec = "pen", cfg: SceneConfig = SceneConfig
     add_hand(spec, adapter, cfg.hand, pos=palm_pos, quat=palm_quat)
     obj_pos = (*cfg.object_xy, obj.rest_height)
     obj_quat = _yaw_quat(cfg.object_yaw)
-    add_object(spec, obj, obj_pos, obj_quat, solref=cfg.object_solref)
+    add_object(spec, obj, obj_pos, obj_quat, solref=cfg.object_solref, solimp=cfg.object_solimp)
     sensors.add_scene_sensors(spec, [tip_geom_name(f) for f in range(1, 6)])
     spec.add_exclude(bodyname1=W.PALM_BODY, bodyname2=X.FLANGE_BODY)  # palm and flange touch through the adapter
     hand_home = [min(max(0.0, lo), hi) for lo, hi in (W.JOINT_RANGE[j] for j in W.HAND_JOINTS)]

@@ -39,6 +39,9 @@ class HandConfig:
     friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # sliding, torsional, rolling (skin-like pads)
     condim: int = 4  # torsional friction at the pads keeps a pinched pen from spinning
     solref: tuple[float, float] = (0.01, 1.0)  # contact time constant 2 x dt: fast push-out after an impact
+    # impedance near 1: MuJoCo's contact stiffness scales with the (tiny) effective mass of a phalanx, so the
+    # default (0.9, 0.95) lets a finger pressing with its full effort sink ~6-9 mm into an object
+    solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     # passive joint damping = effort / (speed_fraction x URDF velocity limit): a saturated servo runs at most
     # at that speed (the servo's own kv is clipped with its force). 0 disables the damping.
     speed_fraction: float = 0.6
@@ -92,6 +95,7 @@ def _add_link(parent, finger: int, link: int, cfg: HandConfig):
         friction=cfg.friction,
         condim=cfg.condim,
         solref=cfg.solref,
+        solimp=cfg.solimp,
     )
     collision.set_group(g, "hand_link2" if link == 2 else "hand")
     if link == 4:
@@ -109,7 +113,8 @@ def add_hand(spec: mujoco.MjSpec, parent, cfg: HandConfig = HandConfig(), pos=(0
     _set_inertial(palm, C.PALM_INERTIAL)
     for name, (centre, half) in C.PALM_BOXES.items():
         g = palm.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=centre, size=half, rgba=PALM_RGBA,
-                          friction=cfg.friction, condim=cfg.condim, solref=cfg.solref)
+                          friction=cfg.friction, condim=cfg.condim, solref=cfg.solref,
+                          solimp=cfg.solimp)
         collision.set_group(g, "hand")
     for finger in range(1, 6):
         body = palm
