@@ -1,0 +1,76 @@
+"""`dextag deploy --robot sim|xarm --policy model.onnx --traj traj.h5`: run a policy over a target
+object trajectory; in sim, print the Pickup / Grasp pose / Place stage table (best-of-3, per attempt)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import tyro
+
+from dextag.deploy.loop import LoopConfig
+from dextag.deploy.sim_robot import SimRobotConfig
+
+
+@dataclass
+class Args:
+    policy: Path  # ONNX model with its .json manifest (`dextag export`)
+    traj: Path  # target trajectory, Demo HDF5 (`dextag traj`, or a dataset)
+    robot: Literal["sim", "xarm"] = "sim"
+    demo: str | None = None  # demo id in TRAJ (default: the first)
+    attempts: int = 3  # sim: best-of-N protocol
+    latency_steps: int = 0  # sim: command latency in control periods
+    joint_noise: float = 0.0  # sim: joint reading noise, rad
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sim: object placement offset dx m, dy m, dyaw rad
+    video: Path | None = None  # sim: MP4 of the first attempt
+    dry_run: bool = False  # xarm: never import the SDKs or move anything; log commands
+    xarm_ip: str = "192.168.1.185"
+    velocity_scale: float = 0.3  # xarm: fraction of the joint velocity limits the clamp allows
+    out: Path | None = None  # JSON with the stage table and per-attempt results
+    seed: int = 0
+
+
+def main(argv: list[str]) -> int:
+    import json
+
+    from dextag.deploy.metrics import STAGES, format_stage_table
+    from dextag.deploy.onnx_io import OnnxPolicy
+    from dextag.deploy.run import SimSessionConfig, load_target, run_hardware, run_sim
+
+    import torch
+
+    args = tyro.cli(Args, args=argv)
+    torch.set_num_threads(1)  # per-step work is tiny; a real-time loop must not wait on a thread pool
+    policy = OnnxPolicy(args.policy)
+    target = load_target(args.traj, args.demo)
+    print(f"target {target.demo_id} ({target.object}): {len(target.pos)} frames; policy {args.policy} "
+          f"({policy.manifest.get('kind')})")
+    if args.robot == "sim":
+        cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed,
+                               robot=SimRobotConfig(latency_steps=args.latency_steps, joint_noise_std=args.joint_noise,
+                                                    placement_offset=args.offset, seed=args.seed))
+        results, table = run_sim(policy, target, cfg)
+        for i, r in enumerate(results):
+            reached = STAGES[r.stage - 1] if r.stage else "none"
+            print(f"attempt {i + 1}: furthest stage {reached} after {r.steps} steps"
+                  + (f" (stopped: {r.stopped})" if r.stopped else ""))
+        print(format_stage_table(table))
+        if args.out:
+            from dextag.utils.atomic import write_text_atomic
+
+            payload = {"target": target.demo_id, "table": table,
+                       "attempts": [{"stage": r.stage, "steps": r.steps, "stopped": r.stopped} for r in results]}
+            write_text_atomic(args.out, json.dumps(payload, indent=2) + "\n")
+        return 0
+    from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7
+
+    n_points = next(i["shape"][1] for i in policy.manifest["inputs"] if i["name"] == "student_points")
+    from dextag.deploy.run import home_qpos
+
+    robot = ArmHandRobot(XArm7(args.xarm_ip, dry_run=args.dry_run), WujiHand(dry_run=args.dry_run),
+                         q_init=home_qpos(target.object))
+    report = run_hardware(policy, target, robot, n_points, LoopConfig(), args.velocity_scale)
+    print(f"sent {report.steps} commands, {report.overruns} late periods (max {1e3 * report.max_lateness:.1f} ms)"
+          + (f"; stopped: {report.stopped}" if report.stopped else ""))
+    return 0 if report.stopped is None else 1

@@ -1,0 +1,85 @@
+"""Stage metrics of the paper's real-world protocol, computed from object trajectories (sim or tracked).
+
+Stages are sequential: 0 none, 1 **Pickup** (object lifted `lift_height` above its start height),
+2 **Grasp pose** (picked up, and at the first frame of the reference's functional phase the object pose
+is within the tracking limits: position `OBJECT_POS_LIMIT`, orientation `OBJECT_ROT_LIMIT_DEG`,
+rotation about the symmetry axis ignored), 3 **Place** (the whole reference was tracked within those
+limits and the object ends resting within `place_tol` of the reference's final position).
+Best-of-3: each reference scores the furthest stage over up to three attempts; per attempt: every
+attempt counts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from dextag.constants import OBJECT_POS_LIMIT, OBJECT_ROT_LIMIT_DEG
+from dextag.geometry import axis_angle_between, quat_angle
+
+STAGES = ("pickup", "grasp_pose", "place")
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    lift_height: float = 0.03  # m above the start height
+    pos_limit: float = OBJECT_POS_LIMIT  # m
+    rot_limit_deg: float = OBJECT_ROT_LIMIT_DEG
+    place_tol: float = 0.05  # m, final position vs reference final position
+    symmetry_axis: tuple[float, float, float] | None = None  # object frame; None: full rotation counts
+
+
+def tracking_ok(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig) -> np.ndarray:
+    """(T,) bool: the object pose is within the position and orientation limits of the reference."""
+    a, b = torch.as_tensor(np.asarray(obj_quat, np.float64)), torch.as_tensor(np.asarray(ref_quat, np.float64))
+    if cfg.symmetry_axis is None:
+        ang = quat_angle(a, b)
+    else:
+        ang = axis_angle_between(a, b, torch.as_tensor(cfg.symmetry_axis, dtype=torch.float64))
+    pos_err = np.linalg.norm(np.asarray(obj_pos) - np.asarray(ref_pos), axis=-1)
+    return (pos_err <= cfg.pos_limit) & (ang.numpy() <= math.radians(cfg.rot_limit_deg))
+
+
+def furthest_stage(obj_pos, obj_quat, ref_pos, ref_quat, functional_start: int, cfg: StageConfig = StageConfig()) -> int:
+    """Stage reached by one attempt (0..3). Arrays are (T,·) over the attempt; the object trajectory may be
+    shorter than the reference (the attempt stopped): missing frames count as failed."""
+    obj_pos, ref_pos = np.asarray(obj_pos), np.asarray(ref_pos)
+    T, R = len(obj_pos), len(ref_pos)
+    if T == 0:
+        return 0
+    if not (obj_pos[:, 2] >= obj_pos[0, 2] + cfg.lift_height).any():
+        return 0
+    n = min(T, R)
+    ok = tracking_ok(obj_pos[:n], np.asarray(obj_quat)[:n], ref_pos[:n], np.asarray(ref_quat)[:n], cfg)
+    if functional_start >= n or not ok[functional_start]:
+        return 1
+    if T < R or not ok.all() or np.linalg.norm(obj_pos[R - 1] - ref_pos[-1]) > cfg.place_tol:
+        return 2
+    return 3
+
+
+def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:
+    """Rates from `{reference: [stage of attempt 1, 2, …]}` (in the order run).
+
+    Returns {"best_of_3": {stage: (count, n_refs, rate)}, "per_attempt": {stage: (count, n_attempts, rate)}}.
+    """
+    best = [max(s[:max_attempts], default=0) for s in attempts.values()]
+    every = [x for s in attempts.values() for x in s[:max_attempts]]
+    out = {}
+    for name, values in (("best_of_3", best), ("per_attempt", every)):
+        n = len(values)
+        out[name] = {stage: (sum(v >= k + 1 for v in values), n, (sum(v >= k + 1 for v in values) / n) if n else 0.0)
+                     for k, stage in enumerate(STAGES)}
+    return out
+
+
+def format_stage_table(table: dict) -> str:
+    lines = ["| protocol | " + " | ".join(s.replace("_", " ").title() for s in STAGES) + " |",
+             "|---|" + "---|" * len(STAGES)]
+    for name, row in table.items():
+        cells = [f"{c}/{n} ({100 * r:.1f}%)" for c, n, r in row.values()]
+        lines.append(f"| {name.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

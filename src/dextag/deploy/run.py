@@ -1,0 +1,175 @@
+"""Running a policy over a target object trajectory: the sim session (attempts, stage metrics, video)
+and the hardware session (`ArmHandRobot`, dry-run capable). `deploy/cli.py` only parses arguments."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
+from dextag.deploy.metrics import StageConfig, furthest_stage, stage_table
+from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
+from dextag.deploy.robot import PointCloud
+from dextag.deploy.safety import SafetyLimits
+from dextag.deploy.sim_robot import SimPointCloud, SimRobot, SimRobotConfig
+
+
+@dataclass
+class Target:
+    """The target object trajectory of one demo (rule-based or collected)."""
+
+    demo_id: str
+    object: str
+    pos: np.ndarray  # (T,3) m world
+    quat: np.ndarray  # (T,4) wxyz
+    functional_start: int  # first frame of the functional phase (Grasp pose is scored there)
+
+
+def load_target(path: Path, demo_id: str | None = None) -> Target:
+    from dextag.data.demo import PHASES
+    from dextag.data.store import open_dataset
+    from dextag.errors import DextagError
+
+    ds = open_dataset(path)
+    ids = list(ds.demo_ids)
+    if demo_id is None:
+        demo_id = ids[0]
+    if demo_id not in ids:
+        raise DextagError(f"{path}:demo: expected one of {', '.join(ids[:10])}, found {demo_id!r}")
+    d = ds.load(demo_id)
+    phase = d.phase if d.phase is not None else np.zeros(d.num_frames, np.int8)
+    func = np.flatnonzero(phase == PHASES.index("functional"))
+    return Target(demo_id, d.object, d.object_pos, d.object_quat, int(func[0]) if len(func) else d.num_frames // 2)
+
+
+@dataclass
+class SimSessionConfig:
+    attempts: int = 3  # best-of-3 protocol
+    offset_std: tuple[float, float, float] = (0.01, 0.01, 0.1)  # m, m, rad: placement error of attempts 2..n
+    robot: SimRobotConfig = field(default_factory=SimRobotConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    velocity_scale: float = 1.0  # of the joints' velocity limits (safety clamp)
+    video: Path | None = None  # MP4 of the first attempt
+    video_every: int = 2  # frames
+    seed: int = 0
+
+
+@dataclass
+class AttemptResult:
+    stage: int
+    steps: int
+    stopped: str | None
+    object_pos: np.ndarray
+    object_quat: np.ndarray
+
+
+def sim_scene(object_name: str):
+    from dextag.assets.scene import build_scene
+    from dextag.sensors.camera import add_wrist_camera
+
+    spec = build_scene(object_name)
+    add_wrist_camera(spec)
+    return spec.compile()
+
+
+def home_qpos(object_name: str) -> np.ndarray:
+    """(27,) rad: the scene's `home` keyframe arm + hand joints (the dry-run robot starts there)."""
+    model = sim_scene(object_name)
+    return np.array(model.key_qpos[0][:27])
+
+
+def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stage_cfg: StageConfig | None = None
+            ) -> tuple[list[AttemptResult], dict]:
+    """Up to `attempts` runs of `policy` on the target in sim, stopping after a full Place; stage table."""
+    import dataclasses
+
+    from dextag.assets.objects import get_object
+    from dextag.sensors.camera import WristCameraConfig
+
+    model = sim_scene(target.object)
+    stage_cfg = stage_cfg or StageConfig(symmetry_axis=get_object(target.object).symmetry_axis)
+    low, high = policy.ctrl_range
+    rng = np.random.default_rng(cfg.seed)
+    results: list[AttemptResult] = []
+    for k in range(cfg.attempts):
+        offset = cfg.robot.placement_offset if k == 0 else tuple(
+            np.asarray(cfg.robot.placement_offset) + rng.normal(0, 1, 3) * np.asarray(cfg.offset_std))
+        robot = SimRobot(model, dataclasses.replace(cfg.robot, placement_offset=tuple(map(float, offset)),
+                                                    seed=cfg.robot.seed + k))
+        robot.reset(target.pos[0], target.quat[0])
+        cloud = SimPointCloud(robot, camera_cfg or WristCameraConfig(), seed=cfg.seed + k)
+        obs = StudentObsBuilder(target.pos, target.quat, low, high)
+        poses = [robot.object_pose()]
+        frames: list[np.ndarray] = []
+        renderer = _renderer(model) if (cfg.video is not None and k == 0) else None
+
+        def on_step(step, _state):
+            poses.append(robot.object_pose())
+            if renderer is not None and step % cfg.video_every == 0:
+                renderer.update_scene(robot.data, camera="overview")
+                frames.append(renderer.render())
+
+        loop = ControlLoop(robot, policy, obs, SafetyLimits.default(cfg.velocity_scale), cfg.loop, cloud=cloud,
+                           clock=robot.time, sleep=lambda s: None, on_step=on_step)
+        report: LoopReport = loop.run(len(target.pos) - 1)
+        pos = np.array([p for p, _ in poses])
+        quat = np.array([q for _, q in poses])
+        stage = furthest_stage(pos, quat, target.pos, target.quat, target.functional_start, stage_cfg)
+        results.append(AttemptResult(stage, report.steps, report.stopped, pos, quat))
+        if renderer is not None:
+            renderer.close()
+            _write_video(cfg.video, frames, fps=50.0 / cfg.video_every)
+        if stage == 3:
+            break
+    return results, stage_table({target.demo_id: [r.stage for r in results]})
+
+
+def _renderer(model):
+    import mujoco
+
+    return mujoco.Renderer(model, 240, 320)
+
+
+def _write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
+    import shutil
+
+    import mediapy
+
+    from dextag.utils.atomic import atomic_path
+
+    if shutil.which("ffmpeg") is None:  # no system ffmpeg: the binary shipped by imageio-ffmpeg
+        import imageio_ffmpeg
+
+        mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+
+    with atomic_path(path, suffix=".mp4") as tmp:
+        mediapy.write_video(tmp, frames, fps=fps)
+
+
+class FixedPointCloud:
+    """Rehearsal provider for `--dry-run` on hardware without a camera driver: every point at `pos`."""
+
+    def __init__(self, pos: np.ndarray, n_points: int, clock):
+        self.points, self.clock = np.tile(np.asarray(pos, np.float64), (n_points, 1)), clock
+
+    def get(self) -> PointCloud:
+        return PointCloud(points=self.points.copy(), stamp=self.clock())
+
+
+def run_hardware(policy, target: Target, robot, n_points: int, loop_cfg: LoopConfig = LoopConfig(),
+                 velocity_scale: float = 0.3, cloud=None) -> LoopReport:
+    """Stream the policy to `robot` (an `ArmHandRobot`) at the loop rate; FK of the scene gives the wrist pose."""
+    import time
+
+    low, high = policy.ctrl_range
+    obs = StudentObsBuilder(target.pos, target.quat, low, high, wrist_fk=MujocoWristFK(sim_scene(target.object)))
+    robot.connect()
+    try:
+        cloud = cloud or FixedPointCloud(target.pos[0], n_points, time.monotonic)
+        return ControlLoop(robot, policy, obs, SafetyLimits.default(velocity_scale), loop_cfg, cloud=cloud).run(
+            len(target.pos) - 1)
+    finally:
+        robot.hold()
+        robot.close()

@@ -1,0 +1,257 @@
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from fakes import FakeClock, FakeCloud, FakeRobot, FakeWujiHand, FakeXArmAPI  # noqa: E402
+
+from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7
+from dextag.deploy.loop import ControlLoop, LoopConfig
+from dextag.deploy.metrics import StageConfig, furthest_stage, format_stage_table, stage_table
+from dextag.deploy.obs import StudentObsBuilder
+from dextag.deploy.robot import JOINT_NAMES, N_JOINTS, RobotState, SensorLost, check_state
+from dextag.deploy.safety import SafetyLimits, UnsafeCommand, clamp_command
+
+LIMITS = SafetyLimits(lower=-np.ones(N_JOINTS), upper=np.ones(N_JOINTS), max_velocity=np.full(N_JOINTS, 2.0))
+
+
+def test_joint_order_is_arm_then_hand():
+    assert len(JOINT_NAMES) == 27 and JOINT_NAMES[0] == "joint1" and JOINT_NAMES[7] == "right_finger1_joint1"
+
+
+def test_clamp_command_limits_position_then_velocity():
+    last = np.zeros(N_JOINTS)
+    target = np.zeros(N_JOINTS)
+    target[0], target[1], target[2] = 5.0, 0.01, -0.5
+    out = clamp_command(target, last, LIMITS, dt=0.02)  # max step 2 rad/s * 0.02 s = 0.04 rad
+    assert out[0] == pytest.approx(0.04) and out[1] == pytest.approx(0.01) and out[2] == pytest.approx(-0.04)
+    lim = SafetyLimits(LIMITS.lower, LIMITS.upper, np.full(N_JOINTS, 1e3), margin=0.1)
+    assert clamp_command(np.full(N_JOINTS, 5.0), last, lim, 0.02)[0] == pytest.approx(0.9)
+    bad = target.copy()
+    bad[4] = np.nan
+    with pytest.raises(UnsafeCommand):
+        clamp_command(bad, last, LIMITS, 0.02)
+    with pytest.raises(UnsafeCommand):
+        clamp_command(np.zeros(5), last, LIMITS, 0.02)
+
+
+def test_default_limits_come_from_the_robot_constants():
+    lim = SafetyLimits.default(velocity_scale=0.5, margin=0.0)
+    assert lim.lower[1] == pytest.approx(-2.059) and lim.upper[3] == pytest.approx(3.927)  # xArm joint2, joint4
+    assert lim.max_velocity[0] == pytest.approx(0.5 * 3.14)
+    assert lim.lower[7] == pytest.approx(0.0475)  # thumb joint1
+
+
+def test_check_state_rejects_nan_wrong_shape_and_stale_readings():
+    ok = RobotState(np.zeros(N_JOINTS), np.zeros(N_JOINTS), stamp=1.0)
+    check_state(ok, now=1.05, max_age=0.1)
+    with pytest.raises(SensorLost, match="old"):
+        check_state(ok, now=1.5, max_age=0.1)
+    with pytest.raises(SensorLost, match="not finite"):
+        check_state(RobotState(np.full(N_JOINTS, np.nan), np.zeros(N_JOINTS), 1.0), 1.0, 0.1)
+    with pytest.raises(SensorLost, match="shape"):
+        check_state(RobotState(np.zeros(7), np.zeros(N_JOINTS), 1.0), 1.0, 0.1)
+
+
+class ZeroObs:
+    """Minimal obs builder: actions are joint targets directly (identity map)."""
+
+    def reset(self, state):
+        self.resets = getattr(self, "resets", 0) + 1
+
+    def build(self, step, state, cloud):
+        return {"q": state.qpos}
+
+    def action_to_target(self, a):
+        return a
+
+    def record(self, state, a):
+        pass
+
+
+def test_loop_runs_at_a_fixed_rate_and_clamps_every_command():
+    clock = FakeClock()
+    robot = FakeRobot(clock, compute_time=0.004)
+    loop = ControlLoop(robot, lambda obs: np.full(N_JOINTS, 0.5), ZeroObs(), LIMITS, LoopConfig(rate_hz=50.0),
+                       cloud=FakeCloud(clock), clock=clock, sleep=clock.sleep)
+    report = loop.run(10)
+    assert report.steps == 10 and report.stopped is None and report.overruns == 0
+    # each period: 4 ms of work (one read), then sleep to the 20 ms deadline
+    assert clock.sleeps[1:] == pytest.approx([0.016] * 9)
+    # velocity clamp: 2 rad/s * 20 ms = 0.04 rad per step towards 0.5
+    np.testing.assert_allclose([c[0] for c in robot.sent], np.minimum(0.04 * np.arange(1, 11), 0.5))
+
+
+def test_loop_counts_overruns_when_work_exceeds_the_period():
+    clock = FakeClock()
+    robot = FakeRobot(clock, compute_time=0.03)
+    report = ControlLoop(robot, lambda o: np.zeros(N_JOINTS), ZeroObs(), LIMITS, LoopConfig(rate_hz=50.0),
+                         clock=clock, sleep=clock.sleep).run(5)
+    assert report.steps == 5 and report.overruns >= 4 and report.max_lateness > 0
+
+
+def test_loop_stops_and_holds_on_sensor_loss_without_sending_more():
+    clock = FakeClock()
+    robot = FakeRobot(clock, fail_at=4)  # read 1 is the initial check, reads 2-3 are steps 0-1
+    report = ControlLoop(robot, lambda o: np.zeros(N_JOINTS), ZeroObs(), LIMITS, clock=clock, sleep=clock.sleep).run(10)
+    assert report.stopped.startswith("SensorLost") and report.steps == 2 and len(robot.sent) == 2
+    assert robot.holds == 1
+    clock = FakeClock()
+    robot = FakeRobot(clock)
+    report = ControlLoop(robot, lambda o: np.zeros(N_JOINTS), ZeroObs(), LIMITS, cloud=FakeCloud(clock, lost_after=3),
+                         clock=clock, sleep=clock.sleep).run(10)
+    assert "point cloud" in report.stopped and len(robot.sent) == 3 and robot.holds == 1
+
+
+def test_loop_holds_then_reraises_a_policy_exception():
+    clock = FakeClock()
+    robot = FakeRobot(clock)
+
+    def broken(obs):
+        raise RuntimeError("inference failed")
+
+    with pytest.raises(RuntimeError, match="inference failed"):
+        ControlLoop(robot, broken, ZeroObs(), LIMITS, clock=clock, sleep=clock.sleep).run(3)
+    assert robot.holds == 1 and robot.sent == []
+
+
+def test_xarm_adapter_streams_radians_in_servo_mode():
+    drv = FakeXArmAPI(q=np.arange(7) * 0.1)
+    arm = XArm7(driver=drv)
+    arm.connect()
+    assert drv.calls[:3] == [("motion_enable", True), ("set_mode", 1), ("set_state", 0)]
+    q, qd, _ = arm.read()
+    np.testing.assert_allclose(q, np.arange(7) * 0.1)
+    arm.send(np.full(7, 0.2))
+    assert drv.calls[-1] == ("set_servo_angle_j", [0.2] * 7, True)
+    arm.hold()
+    assert drv.calls[-1] == ("set_state", 4)
+    bad = XArm7(driver=FakeXArmAPI(code=3))
+    bad.connect()
+    with pytest.raises(SensorLost, match="code 3"):
+        bad.read()
+
+
+def test_wuji_adapter_writes_5x4_targets_and_differentiates_velocity():
+    t = iter([0.0, 0.1])
+    hand = WujiHand(driver=FakeWujiHand(), clock=lambda: next(t))
+    hand.connect()
+    hand.read()
+    hand.driver.q[:] = 0.05
+    q, qd, _ = hand.read()
+    np.testing.assert_allclose(qd, 0.5)
+    hand.send(np.arange(20) * 0.01)
+    np.testing.assert_allclose(hand.driver.calls[-1][1], (np.arange(20) * 0.01).reshape(5, 4))
+
+
+def test_dry_run_never_imports_the_sdks(monkeypatch):
+    import importlib
+
+    def no_import(name, *a, **k):
+        raise AssertionError(f"imported {name}")
+
+    monkeypatch.setattr(importlib, "import_module", no_import)
+    robot = ArmHandRobot(XArm7(dry_run=True), WujiHand(dry_run=True), q_init=np.full(N_JOINTS, 0.1))
+    robot.connect()
+    np.testing.assert_allclose(robot.read().qpos, 0.1)
+    robot.send(np.full(N_JOINTS, 0.2))
+    np.testing.assert_allclose(robot.read().qpos, 0.2)
+    assert len(robot.arm.sent) == 1 and len(robot.hand.sent) == 1
+
+
+def test_missing_sdk_is_a_one_line_error():
+    from dextag.errors import DextagError
+
+    with pytest.raises(DextagError, match="xarm-python-sdk"):
+        XArm7(dry_run=False).connect()
+
+
+def test_arm_hand_robot_never_half_sends():
+    arm, hand = XArm7(driver=FakeXArmAPI()), WujiHand(driver=FakeWujiHand())
+    robot = ArmHandRobot(arm, hand)
+    robot.connect()
+    with pytest.raises(ValueError):
+        robot.send(np.full(N_JOINTS - 1, 0.1))  # wrong shape: nothing reaches either part
+    q = np.full(N_JOINTS, 0.1)
+    q[20] = np.inf
+    with pytest.raises(ValueError):
+        robot.send(q)
+    assert arm.sent == [] and hand.sent == []
+    # the hand link fails after the arm part went out: both are told to hold, later sends refuse
+    robot.hand.driver.fail_write = True
+    with pytest.raises(IOError):
+        robot.send(np.full(N_JOINTS, 0.1))
+    assert arm.driver.calls[-1] == ("set_state", 4)
+    robot.hand.driver.fail_write = False
+    with pytest.raises(RuntimeError, match="nothing sent"):
+        robot.send(np.full(N_JOINTS, 0.1))
+    assert len(arm.sent) == 1
+
+
+def _line(T, z):
+    pos = np.zeros((T, 3))
+    pos[:, 2] = z
+    return pos
+
+
+def test_furthest_stage_hand_cases():
+    T, quat = 10, np.tile([1.0, 0, 0, 0], (10, 1))
+    ref = _line(T, 0.01)
+    ref[3:8, 2] = 0.1  # lifted between frames 3 and 7, functional from frame 5
+    cfg = StageConfig(lift_height=0.03, pos_limit=0.05, place_tol=0.02)
+    assert furthest_stage(_line(T, 0.01), quat, ref, quat, 5, cfg) == 0  # never lifted
+    obj = ref.copy()
+    assert furthest_stage(obj, quat, ref, quat, 5, cfg) == 3  # perfect tracking
+    dropped = ref.copy()
+    dropped[8:, :2] = 0.2  # lands 20 cm away
+    assert furthest_stage(dropped, quat, ref, quat, 5, cfg) == 2
+    wrong = ref.copy()
+    wrong[4:, 2] = 0.04 + 0.1  # lifted but 4 cm... then off by 10 cm at frame 5
+    wrong[4:, 0] = 0.1
+    assert furthest_stage(wrong, quat, ref, quat, 5, cfg) == 1
+    short = ref[:7]  # attempt stopped before the end
+    assert furthest_stage(short, quat[:7], ref, quat, 5, cfg) == 2
+    tilted = np.tile([np.cos(0.5), np.sin(0.5), 0, 0], (T, 1))  # 57 deg about x: beyond 43.7 deg
+    assert furthest_stage(obj, tilted, ref, quat, 5, cfg) == 1
+    sym = StageConfig(lift_height=0.03, pos_limit=0.05, place_tol=0.02, symmetry_axis=(1.0, 0.0, 0.0))
+    assert furthest_stage(obj, tilted, ref, quat, 5, sym) == 3  # rotation about the pen axis is ignored
+
+
+def test_stage_table_best_of_3_and_per_attempt():
+    attempts = {"a": [0, 1, 3], "b": [2, 2, 1], "c": [0, 0, 0], "d": [3]}
+    t = stage_table(attempts)
+    assert t["best_of_3"]["pickup"][:2] == (3, 4) and t["best_of_3"]["grasp_pose"][:2] == (3, 4)
+    assert t["best_of_3"]["place"][:2] == (2, 4)
+    # 10 attempts: >=1: 1,3,2,2,1,3 -> 6; >=2: 3,2,2,3 -> 4; ==3: 2
+    assert t["per_attempt"]["pickup"] == (6, 10, 0.6)
+    assert t["per_attempt"]["grasp_pose"][:2] == (4, 10) and t["per_attempt"]["place"][:2] == (2, 10)
+    assert "2/4 (50.0%)" in format_stage_table(t)
+
+
+def test_student_obs_builder_matches_the_env_layout():
+    T = 40
+    pos = np.stack([np.arange(T) * 0.01, np.zeros(T), np.zeros(T)], axis=1)
+    quat = np.tile([1.0, 0, 0, 0], (T, 1))
+    low, high = -np.ones(N_JOINTS), np.ones(N_JOINTS)
+    b = StudentObsBuilder(pos, quat, low, high)
+    s0 = RobotState(np.full(N_JOINTS, 0.5), np.zeros(N_JOINTS), 0.0, np.array([0.1, 0, 0]), np.array([1.0, 0, 0, 0]))
+    b.reset(s0)
+    obs = b.build(0, s0, None)
+    st = obs["student"][0]
+    assert st.shape == (736,)
+    np.testing.assert_allclose(st[61:88], 0.5)  # last action = normalise(q0) = 0.5 on [-1, 1]
+    np.testing.assert_allclose(st[88:88 + 81], np.concatenate([np.full(27, 0.5), np.zeros(27), np.full(27, 0.5)]),
+                               rtol=1e-6)
+    fut = obs["student_future"][0]
+    np.testing.assert_allclose(fut[:, 0], pos[np.arange(2, 33, 2), 0] - 0.1, atol=1e-6)  # frames 2..32 rel wrist
+    b.record(s0, np.full(N_JOINTS, -0.2))
+    s1 = RobotState(np.full(N_JOINTS, 0.4), np.full(N_JOINTS, 0.3), 0.02, np.zeros(3), np.array([1.0, 0, 0, 0]))
+    st = b.build(30, s1, None)["student"][0]
+    np.testing.assert_allclose(st[61:88], -0.2, rtol=1e-6)  # the last action is the one just executed
+    np.testing.assert_allclose(st[-81:], np.concatenate([np.full(27, 0.4), np.full(27, 0.3), np.full(27, -0.2)]),
+                               rtol=1e-6)  # newest history step last
+    fut = b.build(30, s1, None)["student_future"][0]
+    assert fut[-1, 0] == pytest.approx(pos[T - 1, 0])  # clamped to the last frame
+    np.testing.assert_allclose(b.action_to_target(np.array([-1.0, 0.0, 1.0] + [0.0] * 24))[:3], [-1, 0, 1])
