@@ -206,3 +206,13 @@ def test_geometric_gates_threshold_20mm():
     d = torch.tensor([0.019, 0.02, 0.021, -0.01, 0.5])
     assert geometric_gates(d).tolist() == [True, False, False, True, False]
     assert geometric_gates(d, threshold=0.03).tolist() == [True, True, True, True, False]
+
+
+def test_separable_blur_equals_2d_convolution_and_inputs_are_untouched():
+    x = torch.rand(7, 3, 24, 32)
+    keep = x.clone()
+    ref = torch.nn.functional.conv2d(x.reshape(-1, 1, 24, 32), gaussian_kernel()[None, None], padding=1)
+    torch.testing.assert_close(blur_map(x), ref.reshape(7, 3, 24, 32), atol=1e-6, rtol=0)
+    normalize_map(x)
+    similarity_reward(x, x.flip(0))
+    assert torch.equal(x, keep)

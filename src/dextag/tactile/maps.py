@@ -15,6 +15,7 @@ Formulas (paper §Tactile-map similarity / Tactile-gated fingertip proximity):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -60,9 +61,11 @@ def normalize_map(x: Tensor, floor: float = NORM_FLOOR, gamma: float = NORM_GAMM
     amplified, and an all-zero map stays zero). Returns the same shape, values in [0, 1].
     """
     flat, was_2d = _flat(x)
-    peak = flat.amax(dim=-1, keepdim=True).clamp_min(floor)
-    out = (flat / peak).clamp(0.0, 1.0)
-    out = out.sqrt() if gamma == 0.5 else out.pow(gamma)
+    if not flat.is_floating_point():
+        flat = flat.float()
+    inv_peak = flat.amax(dim=-1, keepdim=True).clamp_min(floor).reciprocal_()
+    out = (flat * inv_peak).clamp_(0.0, 1.0)
+    out = out.sqrt_() if gamma == 0.5 else out.pow_(gamma)
     return _restore(out, was_2d)
 
 
@@ -75,43 +78,53 @@ def gaussian_kernel(sigma: float = BLUR_SIGMA, size: int = BLUR_SIZE, dtype=torc
     return (g / g.sum()).to(dtype)
 
 
-_KERNELS: dict[tuple, Tensor] = {}
+def _kernel_1d(sigma: float, size: int) -> list[float]:
+    """The normalised 1-D Gaussian whose outer product is `gaussian_kernel` (the 2-D weights factorise)."""
+    r = [i - size // 2 for i in range(size)]
+    w = [math.exp(-(d * d) / (2.0 * sigma * sigma)) for d in r]
+    total = sum(w)
+    return [x / total for x in w]
 
 
-def _kernel_for(sigma: float, size: int, dtype, device) -> Tensor:
-    key = (float(sigma), size, dtype, str(device))
-    k = _KERNELS.get(key)
-    if k is None:
-        k = gaussian_kernel(sigma, size, dtype).to(device)[None, None]  # (1,1,s,s) for conv2d
-        _KERNELS[key] = k
-    return k
+def _blur_rows_cols(img: Tensor, k: list[float]) -> Tensor:
+    """Separable zero-padded blur of (…, 24, 32) by the 1-D kernel k (two passes of shifted in-place adds)."""
+    h = len(k) // 2
+    for dim in (-1, -2):
+        out = img * k[h]
+        n = img.shape[dim]
+        for off in range(1, h + 1):
+            w = k[h + off]  # symmetric kernel: k[h - off] == k[h + off]
+            out.narrow(dim, off, n - off).add_(img.narrow(dim, 0, n - off), alpha=w)
+            out.narrow(dim, 0, n - off).add_(img.narrow(dim, off, n - off), alpha=w)
+        img = out
+    return img
 
 
 def blur_map(x: Tensor, sigma: float = BLUR_SIGMA, size: int = BLUR_SIZE) -> Tensor:
     """3×3 Gaussian smoothing G_σ ⋆ x with zero padding (the map's outside reads 0).
 
     x: (…, 24, 32) or (…, 768). Returns the same shape. The kernel sums to 1, so interior mass is kept and
-    cells at the border lose the weight that falls outside the map.
+    cells at the border lose the weight that falls outside the map. Computed as two 1-D passes of shifted
+    adds (the Gaussian is separable), several times faster than a 1-channel conv2d on CPU.
     """
+    if sigma <= 0 or size % 2 != 1:
+        raise ValueError(f"blur_map: expected sigma > 0 and an odd size, found sigma={sigma}, size={size}")
     flat, was_2d = _flat(x)
-    lead = flat.shape[:-1]
-    img = flat.reshape(-1, 1, *MAP_SHAPE)
+    img = flat.reshape(*flat.shape[:-1], *MAP_SHAPE)
     if not img.is_floating_point():
         img = img.float()
-    k = _kernel_for(sigma, size, img.dtype, img.device)
-    out = torch.nn.functional.conv2d(img, k, padding=size // 2)
-    return _restore(out.reshape(*lead, TACTILE_PIXELS), was_2d)
+    img = _blur_rows_cols(img, _kernel_1d(sigma, size))
+    return _restore(img.reshape(*flat.shape[:-1], TACTILE_PIXELS), was_2d)
 
 
 def similarity_error(sim: Tensor, ref: Tensor, sigma: float = BLUR_SIGMA) -> Tensor:
     """E_tac = L1 between the blurred normalised maps, reduced by the MEAN over the 768 pixels.
 
     sim, ref: (…, 24, 32) or (…, 768) (any mix of the two layouts, broadcastable leading dims).
-    Returns (…,) in [0, 1].
+    Returns (…,) in [0, 1]. The blur is linear, so G⋆N(sim) − G⋆N(ref) is computed as G⋆(N(sim) − N(ref)).
     """
-    a = blur_map(normalize_map(_flat(sim)[0]), sigma)
-    b = blur_map(normalize_map(_flat(ref)[0]), sigma)
-    return (a - b).abs().mean(dim=-1)
+    diff = normalize_map(_flat(sim)[0]) - normalize_map(_flat(ref)[0])
+    return blur_map(diff, sigma).abs_().mean(dim=-1)
 
 
 def similarity_reward(sim: Tensor, ref: Tensor, k: float = K_TAC, sigma: float = BLUR_SIGMA) -> Tensor:
@@ -121,7 +134,7 @@ def similarity_reward(sim: Tensor, ref: Tensor, k: float = K_TAC, sigma: float =
 
 # --- fingertip gates -------------------------------------------------------------------------------
 
-_GATE_INDEX: dict[tuple, Tensor] = {}
+_GATE_INDEX: dict[tuple, tuple[Any, Tensor]] = {}
 
 
 def _fingertip_pixel_sets(layout: Any) -> list[np.ndarray]:
@@ -146,16 +159,17 @@ def fingertip_index(layout: Any = None, device: torch.device | str = "cpu") -> T
     """(5, M) long: each fingertip's flat pixel indices, padded by repeating its first index (max unchanged).
 
     `layout`: a `GloveLayout` (uses `.fingertip_pixels`), a sequence of 5 index arrays, or None for the
-    packaged default layout.
+    packaged default layout. Cached per layout object and device (the env calls this every step).
     """
+    key = ("default" if layout is None else id(layout), str(device))
+    hit = _GATE_INDEX.get(key)
+    if hit is not None and (layout is None or hit[0] is layout):
+        return hit[1]
     sets = _fingertip_pixel_sets(layout)
-    key = (tuple(tuple(s.tolist()) for s in sets), str(device))
-    idx = _GATE_INDEX.get(key)
-    if idx is None:
-        m = max(len(s) for s in sets)
-        padded = np.stack([np.concatenate([s, np.full(m - len(s), s[0])]) for s in sets])
-        idx = torch.as_tensor(padded, device=device)
-        _GATE_INDEX[key] = idx
+    m = max(len(s) for s in sets)
+    padded = np.stack([np.concatenate([s, np.full(m - len(s), s[0])]) for s in sets])
+    idx = torch.as_tensor(padded, device=device)
+    _GATE_INDEX[key] = (layout, idx)  # holding the layout keeps its id unique while cached
     return idx
 
 
