@@ -54,6 +54,7 @@ class WarpBackend:
         m = self.sim.model
         if m.nu != N_ACTIONS:
             raise ValueError(f"WarpBackend: expected {N_ACTIONS} actuators, found {m.nu}")
+        wp.config.quiet = True  # no per-module load lines on stdout (the bench's JSON goes there)
         wp.init()
         if device is None:
             device = "cuda:0" if wp.is_cuda_available() else "cpu"
