@@ -14,6 +14,7 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("--object", default="pen", help="catalogue name (pen, hammer, cup, spoon, stick) or a mesh file")
     show.add_argument("--points", action="store_true", help="draw the tactile sample points, coloured by pixel")
     show.add_argument("--camera", default="overview", choices=("overview", "closeup", "palm"))
+    show.add_argument("--pose", default="home", choices=("home", "grasp"), help="grasp: end of the scripted lift")
     show.add_argument("--width", type=int, default=960)
     show.add_argument("--height", type=int, default=720)
     show.add_argument("--seed", type=int, default=0, help="unused (the scene is deterministic); kept for uniformity")
@@ -40,7 +41,8 @@ def main(argv: list[str]) -> int:
     from dextag.assets.render import render_scene
     from dextag.utils.atomic import atomic_path
 
-    image = render_scene(args.object, points=args.points, camera=args.camera, width=args.width, height=args.height)
+    image = render_scene(args.object, points=args.points, camera=args.camera, width=args.width, height=args.height,
+                         pose=args.pose)
     with atomic_path(args.out, suffix=".png") as tmp:
         mediapy.write_image(tmp, image, fmt="png")
     print(f"wrote {args.out} ({args.width}x{args.height})")

@@ -37,16 +37,25 @@ def tactile_points_world(model: mujoco.MjModel, data: mujoco.MjData, points) -> 
 
 
 def render_scene(object: str = "pen", points: bool = False, camera: str = "overview", width: int = 960,
-                 height: int = 720) -> np.ndarray:
-    """Image of the scene in keyframe `home` (optionally with the tactile points, coloured by pixel).
+                 height: int = 720, pose: str = "home") -> np.ndarray:
+    """Image of the scene (optionally with the tactile points, coloured by pixel).
 
     `camera`: a model camera (`overview`, `closeup`) or `palm` (a free camera facing the palm).
+    `pose`: `home` (the keyframe) or `grasp` (the end of the object's scripted grasp, `assets.grasp`).
     """
     from dextag.assets.scene import compile_scene
 
     model = compile_scene(object)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    if pose == "grasp":
+        from dextag.assets.grasp import SCRIPTS, run_grasp
+
+        if object not in SCRIPTS:
+            from dextag.errors import DextagError
+
+            raise DextagError(f"--pose grasp: expected an object with a scripted grasp ({', '.join(SCRIPTS)}), found {object!r}")
+        data.qpos[:] = run_grasp(model, SCRIPTS[object]).key_qpos[-1]
     mujoco.mj_kinematics(model, data)
     world = rgba = None
     if points:

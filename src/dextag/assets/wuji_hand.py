@@ -5,10 +5,12 @@ description). Collision uses the capsule/box primitives of robot-facts §1.11 in
 Fingertip sites `right_finger{i}_tip` sit at the URDF tip-link origins (orientation = link4).
 
 Gains: the official kp/kv (kp 0.18-0.69 N m/rad) reach the force range only ~1 rad past contact, so a
-grasp commanded inside the joint range squeezes weakly. `HandConfig.kp_scale` (default 3, kv scaled by
-the same factor so the damping ratio keeps ~0.6-0.7 at ~sqrt(3) x the bandwidth) makes the hand hold the
-0.45 kg hammer in `tests/assets/test_grasp.py`; the force ranges stay the official efforts, so the hand is
-no stronger than the real one, only stiffer. `kp_scale=1` gives the official servo.
+grasp commanded inside the joint range squeezes weakly. Measured with `assets.grasp` (scripted lifts,
+`tests/assets/test_assets_physics.py`): with the official gains the pen is lifted but the 0.45 kg hammer
+slips out; kp x 2 and x 3 both lift and hold it. `HandConfig.kp_scale` defaults to 3 (kv scaled by the
+same factor, so the damping ratio keeps ~0.6-0.7 at ~sqrt(3) x the bandwidth); the force ranges stay the
+official efforts, so the hand is no stronger than the real one, only stiffer. `kp_scale=1` gives the
+official servo.
 
 Speed: the official model has no joint damping, and a saturated servo's kv is clipped with its force, so a
 random full-range target drives the fingers at 20-28 rad/s (the URDF limits are 8-13.6 rad/s) and, at the
