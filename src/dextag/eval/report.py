@@ -14,7 +14,24 @@ ABLATION_FIELDS = ("variant", "seed", "completion", "obj", "hand", "agreement", 
 SPLITS_FIELDS = ("ratio", "split", "train_completion", "eval_completion", "n_train", "n_eval", "train_s", "run")
 
 
-def _write_csv(path: Path, fields: tuple[str, ...], rows: list[dict]) -> None:
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    """Save a figure as PNG atomically and close it."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    _pyplot().close(fig)
+
+
+def write_csv(path: Path, fields: tuple[str, ...], rows: list[dict]) -> None:
+    """Rows as CSV with the given column order, written atomically."""
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
@@ -58,11 +75,7 @@ def ordering(rows: list[dict], variants: tuple[str, ...]) -> list[str]:
 
 
 def plot_ablation(rows: list[dict], labels: dict[str, str], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     stats = [mean_std(r["completion"] for r in rows if r["variant"] == v) for v in variants]
     fig, ax = plt.subplots(figsize=(6, 3.2))
@@ -71,9 +84,7 @@ def plot_ablation(rows: list[dict], labels: dict[str, str], path: Path) -> None:
     ax.set_ylabel("Trajectory Completion (%)")
     ax.set_ylim(0, 100)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    _save(fig, path)
 
 
 def read_progress(run: Path) -> list[dict]:
@@ -90,11 +101,7 @@ def plot_progress(run: Path, path: Path, floor: float | None = None, final: floa
 
     `floor` / `final`: eval completions (frame 0, deterministic) of the replay and of the final policy.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     rows = read_progress(run)
     steps = [r["env_steps"] for r in rows]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.3))
@@ -110,18 +117,12 @@ def plot_progress(run: Path, path: Path, floor: float | None = None, final: floa
     a2.set_xlabel("env steps")
     a2.set_ylabel("mean episode reward")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_learning_curves(results: list[dict], key: str, labels: dict[str, str], path: Path) -> None:
     """Training completion (episode ends) vs env steps, one line per run, coloured by `tags[key]`."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
     colours = {}
     for r in results:
@@ -136,15 +137,13 @@ def plot_learning_curves(results: list[dict], key: str, labels: dict[str, str], 
     ax.set_ylabel("training completion (%)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    _save(fig, path)
 
 
 def write_ablation_report(results: list[dict], out: Path, header: str, labels: dict[str, str],
                           paper_order: tuple[str, ...]) -> str:
     rows = ablation_rows(results)
-    _write_csv(out / "ablation.csv", ABLATION_FIELDS, rows)
+    write_csv(out / "ablation.csv", ABLATION_FIELDS, rows)
     floor = next((r["eval"]["all"].get("replay_floor") for r in results if r["eval"]["all"].get("replay_floor")), None)
     plot_ablation(rows, labels, out / "ablation_completion.png")
     plot_learning_curves(results, "variant", labels, out / "ablation_learning_curves.png")
@@ -178,13 +177,9 @@ def splits_rows(results: list[dict]) -> list[dict]:
 
 
 def write_splits_report(results: list[dict], out: Path, header: str) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     rows = splits_rows(results)
-    _write_csv(out / "splits.csv", SPLITS_FIELDS, rows)
+    write_csv(out / "splits.csv", SPLITS_FIELDS, rows)
     ratios = list(dict.fromkeys(r["ratio"] for r in rows))
     lines = ["| Train:Eval | Train (%) | Eval (%) | splits |", "|---|---|---|---|"]
     stats = []
@@ -202,9 +197,7 @@ def write_splits_report(results: list[dict], out: Path, header: str) -> str:
     ax.set_ylabel("Trajectory Completion (%)")
     ax.legend()
     fig.tight_layout()
-    with atomic_path(out / "splits_completion.png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    _save(fig, out / "splits_completion.png")
     plot_learning_curves(results, "ratio", {}, out / "splits_learning_curves.png")
     text = "\n\n".join([header, "\n".join(lines),
                         "Completion of every train / held-out eval reference from frame 0 (mean over references), "

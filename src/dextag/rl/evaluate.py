@@ -6,7 +6,6 @@ and `RUN/eval/<split>.csv` (one row per reference), and optionally videos under 
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -14,12 +13,12 @@ from pathlib import Path
 from dextag.constants import CONTROL_DT
 from dextag.errors import DextagError
 from dextag.eval.metrics import summarize
-from dextag.eval.report import plot_progress
-from dextag.eval.rollout import RolloutResult, rollout
+from dextag.eval.report import plot_progress, write_csv
+from dextag.eval.rollout import rollout
 from dextag.rl.checkpoint import CONFIG_FILE
 from dextag.rl.config import load_config
 from dextag.rl.train import load_policy, resolve_factory, split_ids
-from dextag.utils.atomic import atomic_path, write_text_atomic
+from dextag.utils.atomic import write_text_atomic
 
 SPLITS = ("train", "eval", "all")
 
@@ -33,14 +32,6 @@ def eval_env(run: Path, split: str):
         raise DextagError(f"{run}: --split eval needs a run trained with --split FILE, found none")
     ids = None if split == "all" else split_ids(cfg.split, split)
     return resolve_factory(cfg.env_factory)(cfg, "eval", ids), cfg
-
-
-def _write_csv(path: Path, result: RolloutResult) -> None:
-    rows = result.rows()
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = True) -> dict:
@@ -70,7 +61,8 @@ def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = 
                   final=summary["summary"]["completion"]["mean"])
     summary = finite_or_none(summary)
     write_text_atomic(out_dir / f"{split}.json", json.dumps(summary, indent=1) + "\n")
-    _write_csv(out_dir / f"{split}.csv", result)
+    rows = result.rows()
+    write_csv(out_dir / f"{split}.csv", tuple(rows[0]), rows)
     close = getattr(env, "close", None)
     if close is not None:
         close()
