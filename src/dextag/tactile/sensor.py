@@ -78,38 +78,29 @@ class TactileSensor:
         self.pixel_inv_count = torch.as_tensor(np.where(count > 0, 1.0 / np.maximum(count, 1), 0.0), dtype=dtype,
                                                device=device)
 
-        # culling: points are grouped into patches of <= patch_size points of one body (split along the
-        # body's longest point axis); a patch has a bounding sphere, the object one for all its parts
+        # culling tables: patches of <= patch_size nearby points of one body, each with a bounding sphere,
+        # and one bounding sphere per body (body frames)
         patches = _make_patches(pos, body_idx, patch_size)
-        q = len(patches)
         c_max = max(len(ix) for ix in patches)
-        pts = np.zeros((q, c_max, 3))
-        index = np.full((q, c_max), self.num_points, dtype=np.int64)  # padding -> a dummy column P
-        centers, radii, pbody = np.zeros((q, 3)), np.zeros(q), np.zeros(q, dtype=np.int64)
+        index = np.full((len(patches), c_max), self.num_points, dtype=np.int64)  # padding -> dummy slot P
         for k, ix in enumerate(patches):
-            pts[k, : len(ix)] = pos[ix]
-            pts[k, len(ix):] = pos[ix[0]]
             index[k, : len(ix)] = ix
-            centers[k] = (pos[ix].min(axis=0) + pos[ix].max(axis=0)) / 2
-            radii[k] = np.linalg.norm(pos[ix] - centers[k], axis=1).max()
-            pbody[k] = body_idx[ix[0]]
-        self.patch_points = torch.as_tensor(pts, dtype=dtype, device=device)  # (Q,C,3) body frame
+        centers, radii = _bounding_spheres(pos, patches)
+        padded_pos = np.concatenate([pos, np.zeros((1, 3))])[index]
+        padded_pos[index == self.num_points] = 0.0
+        t = dict(dtype=dtype, device=device)
+        self.patch_points = torch.as_tensor(padded_pos, **t)  # (Q,C,3) body frame (padding at 0, force masked)
         self.patch_index = torch.as_tensor(index, device=device)  # (Q,C) flat point index, P = padding
-        self.patch_body = torch.as_tensor(pbody, device=device)  # (Q,)
-        self.patch_center = torch.as_tensor(centers, dtype=dtype, device=device)  # (Q,3) body frame
-        self.patch_radius = torch.as_tensor(radii + margin, dtype=dtype, device=device)  # (Q,)
+        self.patch_body = torch.as_tensor(body_idx[[ix[0] for ix in patches]], device=device)  # (Q,)
+        self.patch_center = torch.as_tensor(centers, **t)  # (Q,3) body frame
+        self.patch_radius = torch.as_tensor(radii + margin, **t)  # (Q,) m
         pixel_of_index = torch.cat([self.point_pixel, torch.zeros(1, dtype=torch.long, device=device)])
         self.patch_pixel = pixel_of_index[self.patch_index]  # (Q,C) pixel of each slot (padding -> 0)
         self.patch_valid = (self.patch_index < self.num_points).to(dtype)  # (Q,C) 1 = real point
-        b_count = len(self.body_names)
-        b_center, b_radius = np.zeros((b_count, 3)), np.zeros(b_count)
-        for b in range(b_count):
-            sel = pos[body_idx == b]
-            if len(sel):
-                b_center[b] = (sel.min(axis=0) + sel.max(axis=0)) / 2
-                b_radius[b] = np.linalg.norm(sel - b_center[b], axis=1).max()
-        self.body_center = torch.as_tensor(b_center, dtype=dtype, device=device)  # (B,3) body frame
-        self.body_radius = torch.as_tensor(b_radius + margin, dtype=dtype, device=device)  # (B,)
+        groups = [np.flatnonzero(body_idx == b) for b in range(len(self.body_names))]
+        b_center, b_radius = _bounding_spheres(pos, groups)
+        self.body_center = torch.as_tensor(b_center, **t)  # (B,3) body frame
+        self.body_radius = torch.as_tensor(b_radius + margin, **t)  # (B,) m
         parts = getattr(object_spec, "parts", object_spec)
         self.parts = compile_parts(parts, device, dtype)
         c, r = bounding_sphere(self.parts)
@@ -163,6 +154,16 @@ class TactileSensor:
         summed = torch.zeros(force.shape[0], TACTILE_PIXELS, dtype=force.dtype, device=force.device)
         summed.index_add_(1, self.point_pixel, force)
         return (summed * self.pixel_inv_count).reshape(-1, TACTILE_ROWS, TACTILE_COLS)
+
+
+def _bounding_spheres(pos: np.ndarray, groups: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per index group: box-centre (G,3) and the radius (G,) that contains its points (0 for empty groups)."""
+    centers, radii = np.zeros((len(groups), 3)), np.zeros(len(groups))
+    for k, ix in enumerate(groups):
+        if len(ix):
+            centers[k] = (pos[ix].min(axis=0) + pos[ix].max(axis=0)) / 2
+            radii[k] = np.linalg.norm(pos[ix] - centers[k], axis=1).max()
+    return centers, radii
 
 
 def _make_patches(pos: np.ndarray, body_idx: np.ndarray, size: int) -> list[np.ndarray]:
