@@ -141,7 +141,8 @@ def main(argv: list[str]) -> int:
     except ValueError:
         raise DextagError(f"bench sim:--envs: expected comma-separated integers, found {args.envs!r}") from None
     if not counts or min(counts) < 1 or args.steps < 1 or args.rounds < 1 or args.substeps < 1:
-        raise DextagError(f"bench sim: expected positive --envs/--steps/--rounds/--substeps, found {args}")
+        raise DextagError(f"bench sim: expected positive --envs/--steps/--rounds/--substeps, found envs={counts}, "
+                          f"steps={args.steps}, rounds={args.rounds}, substeps={args.substeps}")
     if args.torch_threads > 0:
         torch.set_num_threads(args.torch_threads)
     for n in counts:
