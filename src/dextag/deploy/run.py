@@ -74,6 +74,18 @@ def sim_scene(object_name: str):
     return spec.compile()
 
 
+def camera_from_manifest(manifest: dict):
+    """The wrist camera the student was trained with (manifest `camera`), with its input's point count."""
+    import dataclasses
+
+    from dextag.sensors.camera import WristCameraConfig
+
+    cam = manifest.get("camera") or {}
+    cfg = WristCameraConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()})
+    n = next((i["shape"][1] for i in manifest["inputs"] if i["name"] == "student_points"), cfg.n_points)
+    return dataclasses.replace(cfg, n_points=int(n))
+
+
 def home_qpos(object_name: str) -> np.ndarray:
     """(27,) rad: the scene's `home` keyframe arm + hand joints (the dry-run robot starts there)."""
     model = sim_scene(object_name)
@@ -86,9 +98,9 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
     import dataclasses
 
     from dextag.assets.objects import get_object
-    from dextag.sensors.camera import WristCameraConfig
 
     model = sim_scene(target.object)
+    camera_cfg = camera_cfg or camera_from_manifest(policy.manifest)
     stage_cfg = stage_cfg or StageConfig(symmetry_axis=get_object(target.object).symmetry_axis)
     low, high = policy.ctrl_range
     rng = np.random.default_rng(cfg.seed)
@@ -99,7 +111,7 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         robot = SimRobot(model, dataclasses.replace(cfg.robot, placement_offset=tuple(map(float, offset)),
                                                     seed=cfg.robot.seed + k))
         robot.reset(target.pos[0], target.quat[0])
-        cloud = SimPointCloud(robot, camera_cfg or WristCameraConfig(), seed=cfg.seed + k)
+        cloud = SimPointCloud(robot, camera_cfg, seed=cfg.seed + k)
         obs = StudentObsBuilder(target.pos, target.quat, low, high)
         poses = [robot.object_pose()]
         frames: list[np.ndarray] = []
