@@ -313,18 +313,20 @@ class DemoScripter:
         return self._cleanup(motion)
 
     def _place_rot(self, g: Grasp, yaw: float) -> Tensor:
-        """Rest orientation for putting the object down from grasp g, the palm as high as possible."""
+        """Rest orientation for putting the object down from grasp g: the palm origin highest above the object."""
         best, best_score = None, -np.inf
         for k in range(12):
             cand = quat_to_mat(self.obj.rest_quat(yaw + (k * np.pi / 6 if self.obj.upright else 0.0)))
             if not self.obj.upright and self.obj.symmetric:
                 cand = cand @ _rot(self.obj.handle_axis * (k * np.pi / 6))
-            elif not self.obj.upright and k >= 2:
+            elif not self.obj.upright and k >= 4:
                 break
-            elif not self.obj.upright and k == 1:
-                cand = quat_to_mat(self.obj.rest_quat(yaw + np.pi))
+            elif not self.obj.upright:  # yaw or yaw + pi, lying on either face (turned pi about the handle)
+                cand = quat_to_mat(self.obj.rest_quat(yaw + np.pi * (k % 2))) @ _rot(self.obj.handle_axis * np.pi * (k // 2))
             wr = cand @ g.obj_rot.T
-            score = float(-(wr[:, 0] @ torch.tensor([0.0, 0.0, 1.0], dtype=F64)))  # palm normal down
+            # the palm origin as high above the object as possible (never under the table), palm rather down
+            height = float(-(wr @ g.obj_pos)[2])
+            score = height + 0.02 * float(-wr[2, 0])
             if score > best_score:
                 best, best_score = cand, score
         return best

@@ -1,0 +1,38 @@
+"""Retargeting clean synthetic demos: fingertips within 10 mm (mean), a full 27-D reference, the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dextag.cli import main as dextag
+from dextag.data.store import open_dataset
+
+
+@pytest.fixture(scope="module")
+def clean_pair(tmp_path_factory):
+    from dextag.synth.generate import SynthConfig, synthesize_dataset
+
+    root = tmp_path_factory.mktemp("retarget")
+    src = root / "pen.h5"
+    synthesize_dataset("pen", 1, "clean", 21, src, root / "raw", SynthConfig(demonstrators=1), progress=False)
+    return root, src
+
+
+def test_retarget_clean_demo(clean_pair):
+    root, src = clean_pair
+    out = root / "pen_ref.h5"
+    assert dextag(["retarget", str(src), "--out", str(out)]) == 0
+    assert dextag(["data", "validate", str(out)]) == 0
+    for demo in open_dataset(out):
+        assert demo.is_reference
+        assert demo.hand_qpos.shape == (demo.num_frames, 20) and demo.arm_qpos.shape == (demo.num_frames, 7)
+        res = demo.extras["retarget_tip_residual"]
+        assert res.mean() < 0.010  # acceptance: retargeted fingertips within 10 mm (mean) of the targets
+        assert demo.extras["arm_unreachable"].mean() < 0.05
+        assert np.abs(np.diff(demo.arm_qpos, axis=0)).max() < 0.5  # continuity: no branch jumps
+
+
+def test_retarget_cli_bad_input(tmp_path, capsys):
+    assert dextag(["retarget", str(tmp_path / "none.h5"), "--out", str(tmp_path / "o.h5")]) == 2
+    assert "expected a dataset file" in capsys.readouterr().err

@@ -1,0 +1,77 @@
+"""Synthetic demos: issue-4 rules on clean demos, calibration, determinism, the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dextag.cli import main as dextag
+from dextag.data.store import open_dataset
+from dextag.data.demo import PHASES
+
+
+@pytest.mark.parametrize("fixture", ["clean_pen", "clean_hammer"])
+def test_clean_demos_meet_penetration_and_support_rules(fixture, request):
+    path, summary = request.getfixturevalue(fixture)
+    assert summary["n_demos"] == 2
+    for demo in open_dataset(path):
+        ex = demo.extras
+        assert np.max(ex["true_penetration"]) <= 0.003  # never deeper than 3 mm into the object
+        z = ex["true_object_pos"][:, 2]
+        lifted = z > z.min() + 0.002
+        assert lifted.sum() > 0.3 * demo.num_frames  # the object really is picked up and moved
+        touching = ex["true_finger_contact"].sum(1) + ex["true_palm_contact"]
+        assert (touching[lifted] >= 2).all()  # off the table: >= 2 fingers, or a finger and the palm
+        assert 5.0 <= demo.duration <= 15.0
+        assert set(np.unique(demo.phase)) == {1, 2, 3, 4, 5}  # every phase, labelled
+        assert PHASES[demo.phase[0]] == "approach" and PHASES[demo.phase[-1]] == "place"
+
+
+def test_clean_dataset_validates_and_has_no_measurement_noise(clean_pen):
+    path, _ = clean_pen
+    assert dextag(["data", "validate", str(path)]) == 0
+    demo = next(iter(open_dataset(path)))
+    # clean: measured = true up to the importer's resampling
+    assert np.abs(demo.fingertip_pos - demo.extras["true_fingertip_pos"]).max() < 2e-3
+    assert np.abs(demo.object_pos - demo.extras["true_object_pos"]).max() < 2e-3
+
+
+def test_background_calibration_removes_non_contact_energy(paper_pen):
+    path, _ = paper_pen
+    ds = open_dataset(path)
+    assert ds.background is not None
+    raw_e = cor_e = 0.0
+    for demo in ds:
+        ex = demo.extras
+        none = ~ex["true_finger_contact"].astype(bool).any(1) & ~ex["true_palm_contact"].astype(bool)
+        assert none.sum() > 20
+        raw = np.nan_to_num(demo.tactile_raw[none]).clip(0, None)
+        raw_e += float((raw.astype(np.float64) ** 2).sum())
+        cor_e += float((demo.tactile[none].astype(np.float64) ** 2).sum())
+    assert raw_e > 0
+    assert 1.0 - cor_e / raw_e > 0.9
+
+
+def test_paper_noise_is_present(paper_pen):
+    path, _ = paper_pen
+    demo = next(iter(open_dataset(path)))
+    err = np.linalg.norm(demo.fingertip_pos - demo.extras["true_fingertip_pos"], axis=-1)
+    assert 0.005 < err.mean() < 0.03  # EMF white noise + drift of the order of the 20 mm gate
+
+
+def test_same_seed_same_data(tmp_path):
+    from dextag.synth.generate import SynthConfig, synthesize_dataset
+
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    cfg = SynthConfig(demonstrators=1)
+    synthesize_dataset("pen", 1, "paper", 3, a, tmp_path / "ra", cfg, progress=False)
+    synthesize_dataset("pen", 1, "paper", 3, b, tmp_path / "rb", cfg, progress=False)
+    da, db = next(iter(open_dataset(a))), next(iter(open_dataset(b)))
+    for name in ("wrist_pos", "fingertip_pos", "object_pos", "tactile_raw", "phase"):
+        np.testing.assert_array_equal(getattr(da, name), getattr(db, name))
+
+
+def test_synth_cli_rejects_bad_input(tmp_path, capsys):
+    assert dextag(["data", "synth", "--object", "pen", "--n", "0", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "expected a positive number" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
