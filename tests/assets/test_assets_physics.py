@@ -84,3 +84,7 @@ def test_scripted_grasp_lifts_and_holds(obj):
     clearance = min(mujoco.mj_geomDistance(m, d, g, table, 1.0, None)
                     for g in range(m.ngeom) if m.geom_bodyid[g] == m.body("object").id)
     assert clearance > 0.10, f"lowest point {clearance:.3f} m above the table"
+    mujoco.mj_step(m, d)  # sensors of the held pose
+    contact = dict(zip(sensors.CONTACT_BODIES, sensors.read_contacts(m, d.sensordata)["object_contact"][0]))
+    assert contact["right_finger1_link4"] and contact["right_finger2_link4"]  # thumb and index pads hold it
+    assert sensors.read_contacts(m, d.sensordata)["table_force"][0] == 0.0

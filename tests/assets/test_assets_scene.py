@@ -45,3 +45,33 @@ def test_home_rests(name):
     assert not out["object_contact"].any()
     palm = d.body(W.PALM_BODY).xpos
     assert palm[2] > 0.25 and abs(palm[0]) < 0.1  # hand above the table in front of the robot
+
+
+def test_fingertip_distance_sensors_match_geom_distance():
+    m = build_scene("pen").compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    mujoco.mj_forward(m, d)
+    out = sensors.read_contacts(m, d.sensordata)
+    obj = m.geom("object_part0").id
+    for i in range(5):
+        tip = m.geom(f"right_finger{i + 1}_tip_geom").id
+        expected = mujoco.mj_geomDistance(m, d, tip, obj, sensors.DIST_CUTOFF, None)
+        assert 0 < out["fingertip_dist"][0, i] == pytest.approx(expected, abs=1e-9)
+
+
+def test_arm_contact_and_object_contact_sensors():
+    """A hammer dropped on the forearm shows up in arm_contact_force; the table then carries nothing."""
+    m = build_scene("hammer").compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    mujoco.mj_kinematics(m, d)
+    link4 = m.body("link4").id
+    above = d.xpos[link4] + d.xmat[link4].reshape(3, 3) @ np.array([0.0775, -0.15, 0.0]) + [0, 0, 0.08]
+    d.qpos[27:30] = above
+    for _ in range(60):
+        mujoco.mj_step(m, d)
+    out = sensors.read_contacts(m, d.sensordata)
+    assert out["arm_contact_force"][0] > 0.5
+    assert out["table_force"][0] == 0.0
+    assert out["hand_object_penetration"][0] == 0.0
