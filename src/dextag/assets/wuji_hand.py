@@ -12,11 +12,13 @@ same factor, so the damping ratio keeps ~0.6-0.7 at ~sqrt(3) x the bandwidth); t
 official efforts, so the hand is no stronger than the real one, only stiffer. `kp_scale=1` gives the
 official servo.
 
-Speed: the official model has no joint damping, and a saturated servo's kv is clipped with its force, so a
-random full-range target drives the fingers at 20-28 rad/s (the URDF limits are 8-13.6 rad/s) and, at the
-0.005 s step, fingertips tunnel up to 2 cm into objects. Passive damping effort / velocity limit caps the
-free-running speed near the real limits; with the contact time constant at 2 x dt this keeps hand-object
-penetration under 5 mm in `tests/assets/test_assets_physics.py`.
+Speed and contacts: the official model has no joint damping, and a saturated servo's kv is clipped with
+its force, so a random full-range target drives the fingers at 20-28 rad/s (URDF limits 8-13.6 rad/s) and,
+at the 0.005 s step, fingertips tunnel up to 2 cm into objects. Three changes (all in `HandConfig`):
+passive damping effort / (0.6 x velocity limit) caps the free-running joint speed; contact time constant
+2 x dt; impedance (0.95, 0.99) because MuJoCo's contact stiffness scales with the tiny effective mass of a
+phalanx. Measured (64 worlds x 10 s, targets re-drawn every 0.5 s and approached linearly): max
+hand-object penetration 3.3 mm with the hammer. Targets that jump still reach 5-8 mm at first impact.
 """
 
 from __future__ import annotations
