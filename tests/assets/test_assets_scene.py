@@ -75,3 +75,26 @@ def test_arm_contact_and_object_contact_sensors():
     assert out["arm_contact_force"][0] > 0.5
     assert out["table_force"][0] == 0.0
     assert out["hand_object_penetration"][0] == 0.0
+
+
+def test_no_adjacent_link_contacts():
+    """Across random hand poses no contact joins a body to its parent (or link2 to the palm)."""
+    m = build_scene("pen").compile()
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    lo, hi = m.jnt_range[7:27].T
+    palm = m.body(W.PALM_BODY).id
+    seen = 0
+    for _ in range(50):
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        d.qpos[7:27] = rng.uniform(lo, hi)
+        mujoco.mj_forward(m, d)
+        for c in d.contact[:d.ncon]:
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if 0 in (b1, b2):  # the table is on the world body
+                continue
+            assert m.body_parentid[b1] != b2 and m.body_parentid[b2] != b1
+            names = {m.body(b1).name, m.body(b2).name}
+            assert not (palm in (b1, b2) and any(n.endswith("link2") for n in names))
+            seen += 1
+    assert seen > 0  # the poses do produce (non-adjacent) self-contacts
