@@ -98,3 +98,15 @@ def test_no_adjacent_link_contacts():
             assert not (palm in (b1, b2) and any(n.endswith("link2") for n in names))
             seen += 1
     assert seen > 0  # the poses do produce (non-adjacent) self-contacts
+
+
+def test_object_inertia_pen_matches_cylinder():
+    from dextag.assets.scene import object_inertia
+
+    props = object_inertia("pen")
+    m, r, half = 0.015, 0.007, 0.07
+    axial, transverse = m * r**2 / 2, m * (3 * r**2 + (2 * half) ** 2) / 12
+    np.testing.assert_allclose(sorted(props["inertia"]), sorted([axial, transverse, transverse]), rtol=1e-6)
+    np.testing.assert_allclose(props["com"], 0, atol=1e-12)
+    hammer = object_inertia("hammer")
+    assert abs(hammer["com"][0] - 0.35 * 0.125 / 0.45) < 1e-6  # the head pulls the centre of mass to x = 9.7 cm

@@ -138,3 +138,17 @@ def build_scene(object: str | ObjectSpec = "pen", cfg: SceneConfig = SceneConfig
 def compile_scene(object: str | ObjectSpec = "pen", cfg: SceneConfig = SceneConfig()) -> mujoco.MjModel:
     """`build_scene(...).compile()`."""
     return build_scene(object, cfg).compile()
+
+
+def object_inertia(object: str | ObjectSpec) -> dict[str, np.ndarray]:
+    """Mass properties of an object as MuJoCo compiles them from its parts (object frame).
+
+    Returns `mass ()` kg, `com (3,)` m, `inertia (3,)` kg m^2 (principal), `inertia_quat (4,)` wxyz.
+    """
+    obj = object if isinstance(object, ObjectSpec) else get_object(object)
+    spec = mujoco.MjSpec()
+    add_object(spec, obj, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+    model = spec.compile()
+    b = model.body(OBJECT_BODY).id
+    return {"mass": np.array(model.body_mass[b]), "com": model.body_ipos[b].copy(),
+            "inertia": model.body_inertia[b].copy(), "inertia_quat": model.body_iquat[b].copy()}
