@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "plot": ("dextag.data.cli_plot", "main", "PNG plots of one demo: tactile strip, trajectories"),
     "plot-layout": ("dextag.data.cli_layout", "main", "draw the glove layout (regions, fingertip sets, missing cells) to PNG"),
     "qa": ("dextag.data.qa", "main", "quality report of a dataset"),
+    "oakink2-fixtures": ("dextag.data.oakink2_fixtures", "main", "write a SYNTHETIC OakInk2-format folder (tests, CPU experiments)"),
 }
 
 
