@@ -26,3 +26,12 @@ def test_bench_sim_bad_arguments():
         bench.main(["--backend", "tpu"])
     with pytest.raises(DextagError, match="--envs"):
         bench.main(["--envs", "a,b"])
+    with pytest.raises(DextagError, match="--pose"):
+        bench.main(["--pose", "fly"])
+
+
+def test_bench_sim_press_pose_has_contact(capsys):
+    assert bench.main(["--envs", "4", "--pose", "press", "--steps", "2", "--rounds", "1", "--warmup", "1",
+                       "--no-record"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["pose"] == "press" and out["worlds_touching"] > 0.5 and out["points_touching_per_world"] >= 3

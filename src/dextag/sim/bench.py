@@ -7,6 +7,9 @@ rate of each phase reported, so load changes on a shared machine hit all phases 
 - physics: write ctrl, `substeps` physics steps (no read-out stage);
 - tactile: `Backend.step` + the tactile sensor's pose inputs + `TactileSensor.update`;
 - full: `Backend.step` + `Backend.state()` (the whole `SimState`) + `TactileSensor.update`.
+`--pose home` starts at the scene's home keyframe (hand 0.35 m above the pen: the tactile sensor culls
+everything); `--pose press` puts the palm face down across the pen, commanded 12 mm into it, with random
+finger targets, so every world has tens of points in contact (the sensor's realistic load).
 Steps = control steps summed over worlds. `*_cpu_time` ratios use process CPU seconds instead of wall
 seconds (robust to other jobs on a shared machine; they include any spinning of mujoco's thread pool). Controls: the home pose plus uniform noise (±0.05 rad arm,
 ±0.4 rad hand), 8 pre-drawn sets cycled. One JSON line per world count (the last one is the last count),
@@ -42,6 +45,7 @@ class Args:
     threads: int = 0  # CPU threads for mujoco.batch (0 = all cores)
     torch_threads: int = 1  # torch intra-op threads; >1 contends with mujoco's pool on small CPUs
     cull: bool = True  # bounding-sphere culling in the tactile sensor (False: every point queried)
+    pose: str = "home"  # home (hand 0.35 m above the pen) | press (palm pressed onto the pen: contact-rich)
     seed: int = 0
     record: bool = True  # append to BENCHMARKS.md
 
@@ -52,6 +56,20 @@ def _scene(obj_name: str):
 
     obj = get_object(obj_name)
     return build_scene(obj), obj
+
+
+def _press_pose(sim, backend) -> np.ndarray:
+    """Arm joints (7,) putting the palm face down across the pen, commanded 12 mm into it (arm IK)."""
+    from dextag.assets.ik import palm_ik
+    from dextag.geometry import mat_to_quat
+
+    # palm frame in world: palmar normal (+x) down, fingers (+z) along +y, across the pen (world x)
+    rot = torch.tensor([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]], dtype=torch.float64)
+    target = np.array([0.0, -0.04, 0.0161])  # palm origin: face 14 mm off the origin, pen top at 14 mm
+    q_arm, err = palm_ik(sim.model, target, mat_to_quat(rot).numpy())
+    if err > 1e-3:
+        raise DextagError(f"bench sim:--pose press: arm IK did not reach the press pose (error {err:.3g})")
+    return q_arm
 
 
 def _rate(fn, n_steps: int, num_envs: int, sync) -> tuple[float, float]:
@@ -78,13 +96,20 @@ def bench_one(args: Args, num_envs: int) -> dict:
     sensor = TactileSensor(points, obj, body_names=backend.hand_body_names, device=backend.device,
                            margin=0.002 if args.cull else 1e3)
     rng = np.random.default_rng(args.seed)
-    home = sim.model.key_ctrl[0] if sim.model.nkey else np.zeros(sim.nu)
+    home = sim.model.key_ctrl[0].copy() if sim.model.nkey else np.zeros(sim.nu)
+    arm_noise = 0.05
+    if args.pose == "press":
+        start = backend.state().clone()
+        start.qpos[:, :N_ARM_JOINTS] = torch.as_tensor(_press_pose(sim, backend), dtype=torch.float32)
+        backend.reset(torch.ones(num_envs, dtype=torch.bool), start)
+        home[:N_ARM_JOINTS] = start.qpos[0, :N_ARM_JOINTS].numpy()
+        arm_noise = 0.01
     lo, hi = sim.model.actuator_ctrlrange[:, 0], sim.model.actuator_ctrlrange[:, 1]
-    noise = np.r_[np.full(N_ARM_JOINTS, 0.05), np.full(sim.nu - N_ARM_JOINTS, 0.4)]
+    noise = np.r_[np.full(N_ARM_JOINTS, arm_noise), np.full(sim.nu - N_ARM_JOINTS, 0.4)]
     ctrls = [torch.tensor(np.clip(home + rng.uniform(-noise, noise, (num_envs, sim.nu)), lo, hi),
                           dtype=torch.float32, device=backend.device) for _ in range(8)]
     sync = getattr(backend, "synchronize", lambda: None)
-    active = []
+    active, touching_points = [], []
 
     def physics(k):
         backend.physics_step(ctrls[k % 8])
@@ -94,6 +119,7 @@ def bench_one(args: Args, num_envs: int) -> dict:
         data = sensor.update(*backend.poses())
         if k == 0:
             active.append(float((data.force > 0).any(dim=1).float().mean()))
+            touching_points.append(float((data.force > 0).sum(dim=1).float().mean()))
 
     def full(k):
         backend.step(ctrls[k % 8])
@@ -121,7 +147,8 @@ def bench_one(args: Args, num_envs: int) -> dict:
         "full_over_physics": round(med["full"] / med["physics"], 3),
         "physics_substeps_per_s": round(med["physics"] * args.substeps, 1),
         "object": args.object, "tactile_points": int(sensor.num_points),
-        "cull": args.cull, "worlds_touching": round(statistics.mean(active), 3) if active else 0.0,
+        "cull": args.cull, "pose": args.pose, "worlds_touching": round(statistics.mean(active), 3) if active else 0.0,
+        "points_touching_per_world": round(statistics.mean(touching_points), 1) if touching_points else 0.0,
         "threads": getattr(backend, "nthread", None), "torch_threads": torch.get_num_threads(), "device": str(backend.device), "bad_worlds": bad,
         # per process-CPU second: less sensitive to other jobs on a shared machine than wall time
         "physics_steps_per_cpu_s": round(cpu_med["physics"], 1),
@@ -134,6 +161,8 @@ def bench_one(args: Args, num_envs: int) -> dict:
 
 def main(argv: list[str]) -> int:
     args = tyro.cli(Args, args=argv)
+    if args.pose not in ("home", "press"):
+        raise DextagError(f"bench sim:--pose: expected home or press, found {args.pose!r}")
     if args.backend not in ("cpu", "warp"):
         raise DextagError(f"bench sim:--backend: expected cpu or warp, found {args.backend!r}")
     try:
