@@ -165,19 +165,44 @@ class PointCloudEnv:
         return self._with_points(obs), rew, done, extras
 
 
-def make_student_env(teacher_cfg, num_envs: int, mode: str = "train", ids=None, seed: int = 0,
-                     camera: WristCameraConfig = WristCameraConfig()) -> PointCloudEnv:
-    """The teacher's task and references in student mode (object-only terminations) with the point cloud."""
+def make_student_env(teacher_cfg, num_envs: int | None, mode: str = "train", ids=None, seed: int = 0,
+                     camera: WristCameraConfig = WristCameraConfig(), refs_path: str | None = None) -> PointCloudEnv:
+    """The teacher's task and references in student mode (object-only terminations) with the point cloud.
+
+    The student always acts in the env's absolute action mode (it has no reference joints to add a
+    residual to); see `ResidualTeacher` for a teacher trained in residual mode. `num_envs=None`: one env
+    per reference (eval mode).
+    """
     from dextag.envs.reference import ReferenceSet
     from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
 
-    refs = ReferenceSet.from_file(teacher_cfg.refs, ids=ids)
-    env_cfg = TrackingEnvConfig(object=teacher_cfg.object, num_envs=num_envs, variant=teacher_cfg.variant,
-                                mode=mode, student=True, seed=seed, print_spec=False)
+    refs = ReferenceSet.from_file(refs_path or teacher_cfg.refs, ids=ids)
+    env_cfg = TrackingEnvConfig(object=teacher_cfg.object, num_envs=num_envs or refs.num_refs, variant=teacher_cfg.variant,
+                                mode=mode, student=True, seed=seed, print_spec=False, action_mode="absolute")
     return PointCloudEnv(TrackingEnv(env_cfg, refs), camera, seed)
 
 
+class ResidualTeacher:
+    """A teacher trained with `action_mode="residual"` (target = reference joints of frame t+1 + scale·a,
+    the env's `_ctrl`), relabelled into the absolute action the student env executes: the same joint
+    target, normalised over the ctrlrange. Limitation: the teacher's `last_action`/history inputs then
+    hold absolute actions, which it did not see in training."""
+
+    def __init__(self, teacher, env, scale: float):
+        self.teacher, self.env, self.scale = teacher, env, scale
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
+        e = getattr(self.env, "env", self.env)  # PointCloudEnv -> TrackingEnv
+        a = self.teacher(obs)
+        ref = e._targets(e.refs.frame(e.ref_idx, e.t + 1))["joint_pos"]
+        q = torch.maximum(torch.minimum(ref + self.scale * a, e.ctrl_high), e.ctrl_low)
+        return e._normalise(q)
+
+
 # --- configuration -----------------------------------------------------------------------------------
+
+# name -> (iterations, num_envs, steps_per_iter): `--budget`. cpu: sized for <= 1 h on the shared 2-core box.
+DISTILL_BUDGETS = {"smoke": (2, 8, 8), "cpu": (30, 32, 32), "gpu": (300, 1024, 48)}
 
 @dataclass
 class DistillConfig:
@@ -206,6 +231,14 @@ class DistillConfig:
         for name in ("iterations", "num_envs", "steps_per_iter", "epochs", "batch_size", "buffer_size"):
             if getattr(self, name) < 1:
                 raise DextagError(f"distill:{name}: expected >= 1, found {getattr(self, name)}")
+
+
+def budget_config(budget: str, **overrides) -> DistillConfig:
+    """A DistillConfig with the iterations / envs / steps of a `DISTILL_BUDGETS` preset."""
+    if budget not in DISTILL_BUDGETS:
+        raise DextagError(f"distill:--budget: expected one of {', '.join(DISTILL_BUDGETS)}, found {budget!r}")
+    it, n, steps = DISTILL_BUDGETS[budget]
+    return DistillConfig(**{"iterations": it, "num_envs": n, "steps_per_iter": steps, **overrides})
 
 
 def config_to_dict(cfg: DistillConfig) -> dict:
@@ -378,6 +411,46 @@ def load_config(run: Path) -> DistillConfig:
         raise DextagError(f"{path}: expected a config written by `dextag distill`, found {err}") from None
 
 
+def rollout_completion(env, policy, max_steps: int | None = None) -> torch.Tensor:
+    """Eval-mode env (one env per reference, frame 0): step `policy` until every env finished one episode.
+    Returns (M,) completion per reference (object-only terminations in student mode)."""
+    obs = env.get_observations()
+    finished = torch.zeros(env.num_envs, dtype=torch.bool)
+    steps = max_steps or int(env.max_episode_length) + 1
+    for _ in range(steps):
+        with torch.no_grad():
+            obs, _, done, _ = env.step(policy(obs))
+        finished |= done.bool()
+        if finished.all():
+            break
+    return env.reference_completion()
+
+
+def evaluate(run: Path, ids=None, refs_path: str | None = None, progress: bool = False) -> dict:
+    """Student and teacher completion on the same references, same student-mode env (object-only
+    terminations). Writes RUN/eval_<tag>.json and returns it."""
+    from dextag.rl.config import load_config as load_teacher_config
+    from dextag.rl.train import load_policy
+
+    run = Path(run)
+    student, cfg = load_student(run)
+    teacher_cfg = load_teacher_config(Path(cfg.teacher) / "config.json")
+    result = {"teacher": str(cfg.teacher), "refs": refs_path or teacher_cfg.refs}
+    for who in ("student", "teacher"):
+        env = make_student_env(teacher_cfg, None, "eval", ids, cfg.seed, cfg.camera, refs_path)
+        if who == "student":
+            policy = student.act
+        else:
+            policy = load_policy(Path(cfg.teacher), env)[0]
+            if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
+                from dextag.envs.tracking import TrackingEnvConfig
+
+                policy = ResidualTeacher(policy, env, TrackingEnvConfig().residual_scale)
+        comp = rollout_completion(env, policy)
+        result[who] = {"mean_completion": float(torch.nanmean(comp)), "per_reference": dict(zip(env.refs.ids, comp.tolist()))}
+    return result
+
+
 def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool = True, env=None, teacher=None) -> Path:
     """Distil `cfg.teacher` into a student in `run`. `env`/`teacher` override the defaults (tests)."""
     run = Path(run)
@@ -396,7 +469,12 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
         teacher_cfg = load_teacher_config(Path(cfg.teacher) / "config.json")
         env = env or make_student_env(teacher_cfg, cfg.num_envs, "train", split_ids(cfg.split, "train"), cfg.seed,
                                       cfg.camera)
-        teacher = teacher or load_policy(Path(cfg.teacher), env)[0]
+        if teacher is None:
+            teacher = load_policy(Path(cfg.teacher), env)[0]
+            if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
+                from dextag.envs.tracking import TrackingEnvConfig
+
+                teacher = ResidualTeacher(teacher, env, TrackingEnvConfig().residual_scale)
     d = Distiller(env, teacher, copy.deepcopy(cfg), run)
     if resume:
         d.restore(run)

@@ -1,0 +1,66 @@
+"""`dextag distill TEACHER_RUN --budget smoke|cpu|gpu [--out RUN]` or `dextag distill --resume RUN`:
+DAgger distillation into the point-cloud student (`dextag.rl.distill`)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import tyro
+
+from dextag.errors import DextagError
+
+
+@dataclass
+class Args:
+    teacher: tyro.conf.Positional[str | None] = None  # teacher run directory (`dextag train`)
+    budget: str = "cpu"  # smoke | cpu | gpu (iterations x envs x steps, see rl.distill.DISTILL_BUDGETS)
+    out: Path | None = None  # run folder (default runs/distill__<teacher>__s<seed>__<time>)
+    resume: Path | None = None  # continue this distill run from its last checkpoint
+    seed: int = 0
+    split: str | None = None  # JSON {"train": [...], "eval": [...]}: distil on the train references
+    beta0: float = 1.0
+    beta_decay: float = 0.8
+    iterations: int | None = None  # override the budget's
+    num_envs: int | None = None
+    steps_per_iter: int | None = None
+    eval: Path | None = None  # evaluate this distill run: student vs teacher completion (object-only terminations)
+    eval_split: str = "train"  # with --split: which references to evaluate (train | eval)
+    threads: int | None = 1  # torch intra-op threads (1 is fastest on a shared CPU)
+    quiet: bool = False
+
+
+def main(argv: list[str]) -> int:
+    from dextag.rl.distill import budget_config, distill
+
+    args = tyro.cli(Args, args=argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    if args.eval is not None:
+        import json
+
+        from dextag.rl.distill import evaluate
+        from dextag.rl.train import split_ids
+        from dextag.utils.atomic import write_text_atomic
+
+        result = evaluate(args.eval, split_ids(args.split, args.eval_split))
+        tag = f"eval_{args.eval_split}" if args.split else "eval_all"
+        write_text_atomic(args.eval / f"{tag}.json", json.dumps(result, indent=2) + "\n")
+        print(f"student completion {result['student']['mean_completion']:.3f} vs teacher "
+              f"{result['teacher']['mean_completion']:.3f} (object-only terminations) -> {args.eval / (tag + '.json')}")
+        return 0
+    if args.resume is not None:
+        run = distill(None, args.resume, resume=True, progress=not args.quiet)
+    else:
+        if not args.teacher or not (Path(args.teacher) / "config.json").is_file():
+            raise DextagError(f"distill:TEACHER_RUN: expected a `dextag train` run directory, found {args.teacher!r}")
+        overrides = {k: getattr(args, k) for k in ("iterations", "num_envs", "steps_per_iter")
+                     if getattr(args, k) is not None}
+        cfg = budget_config(args.budget, teacher=str(args.teacher), seed=args.seed, split=args.split,
+                            beta0=args.beta0, beta_decay=args.beta_decay, **overrides)
+        out = args.out or Path("runs") / f"distill__{Path(args.teacher).name}__s{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+        run = distill(cfg, out, progress=not args.quiet)
+    print(f"run: {run}")
+    return 0
