@@ -88,3 +88,20 @@ def test_scripted_grasp_lifts_and_holds(obj):
     contact = dict(zip(sensors.CONTACT_BODIES, sensors.read_contacts(m, d.sensordata)["object_contact"][0]))
     assert contact["right_finger1_link4"] and contact["right_finger2_link4"]  # thumb and index pads hold it
     assert sensors.read_contacts(m, d.sensordata)["table_force"][0] == 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("obj,kwargs", [("pen", dict(radius=0.007, dz=0.003)),
+                                        ("hammer", dict(radius=0.015, along=0.09, dz=-0.004, ring=True))])
+def test_synthesized_pinch_lifts(obj, kwargs):
+    """Re-deriving the contact pose with `grasp_synth` gives a grasp that lifts as well."""
+    import dataclasses
+
+    from dextag.assets.grasp import SCRIPTS, run_grasp
+    from dextag.assets.grasp_synth import synthesize_pinch
+
+    m = compile_scene(obj)
+    contact, cost = synthesize_pinch(m, restarts=2, **kwargs)
+    assert cost < 0.01
+    result = run_grasp(m, dataclasses.replace(SCRIPTS[obj], contact=contact))
+    assert (result.object_pos[result.hold(), 2] - result.rest_pos[2]).min() > 0.10

@@ -6,7 +6,10 @@ contact so the position servos squeeze, capped by the official efforts), settle,
 
 The contact poses were found offline by least squares on the MuJoCo FK over the arm and the thumb, index,
 middle (and ring) joints: pad centres (distal capsule end spheres) at the object's sides, pad normals
-facing it, every other hand geom >= 2 mm from the table and the object (`mj_geomDistance`).
+facing it, every other hand geom >= 2 mm from the table and the object (`mj_geomDistance`). The stored
+numbers come from a prototype of `assets.grasp_synth.synthesize_pinch`; re-running it (pen: radius 0.007,
+dz 0.003; hammer: radius 0.015, along 0.09, dz -0.004, ring) lands on other, equally working poses
+(tests/assets/test_assets_physics.py, slow).
 - `pen`: thumb against index + middle, 3 mm above the pen's axis; distal joints -0.4 / +0.3 rad.
 - `hammer`: thumb against index + middle + ring on the handle 9 cm from its middle, next to the head (the
   centre of mass is at 9.7 cm), 4 mm *below* the handle's axis so the squeeze also cradles it (at or
