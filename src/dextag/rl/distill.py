@@ -451,6 +451,27 @@ def evaluate(run: Path, ids=None, refs_path: str | None = None, progress: bool =
     return result
 
 
+def distill_split(teacher_run: Path, split: str, out: Path, cfg: DistillConfig, progress: bool = False) -> dict:
+    """The controller-split experiment for one split (paper Table "Generalizable controller"): distil the
+    split's teacher on its train references, then the student's (and teacher's) completion on the train
+    and on the eval references. The hook `dextag experiment splits --student` calls per split."""
+    from dextag.rl.train import split_ids
+
+    cfg = dataclasses.replace(cfg, teacher=str(teacher_run), split=str(split))
+    run = Path(out)
+    if (run / "checkpoints" / LAST).is_file():
+        distill(cfg, run, resume=True, progress=progress)  # finishes an interrupted run; no-op when complete
+    else:
+        (run / CONFIG_FILE).unlink(missing_ok=True)  # a run that died before its first checkpoint restarts
+        distill(cfg, run, progress=progress)
+    result = {}
+    for which in ("train", "eval"):
+        r = evaluate(run, split_ids(split, which))
+        result[which] = {"student": r["student"]["mean_completion"], "teacher": r["teacher"]["mean_completion"]}
+    write_text_atomic(run / "split_result.json", json.dumps(result, indent=2) + "\n")
+    return result
+
+
 def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool = True, env=None, teacher=None) -> Path:
     """Distil `cfg.teacher` into a student in `run`. `env`/`teacher` override the defaults (tests)."""
     run = Path(run)
