@@ -10,7 +10,7 @@ from dextag.errors import DextagError
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dextag scene", description="robot and scene models")
     sub = parser.add_subparsers(dest="command", required=True)
-    show = sub.add_parser("show", help="offscreen render of the scene in its home pose (MUJOCO_GL=egl|osmesa)")
+    show = sub.add_parser("show", help="offscreen render of the scene, home or grasp pose (MUJOCO_GL=egl|osmesa)")
     show.add_argument("--object", default="pen", help="catalogue name (pen, hammer, cup, spoon, stick) or a mesh file")
     show.add_argument("--points", action="store_true", help="draw the tactile sample points, coloured by pixel")
     show.add_argument("--camera", default="overview", choices=("overview", "closeup", "palm"))
