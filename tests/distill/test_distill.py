@@ -76,3 +76,14 @@ def test_checkpoints_and_resume_continue_the_run(tmp_path):
     assert loaded.iterations == 4
     obs = ToyStudentEnv().get_observations()
     assert student.act(obs).shape == (16, 27)
+
+
+def test_distill_cli_rejects_a_missing_teacher_and_a_bad_budget(tmp_path, capsys):
+    from dextag.cli import main
+    from dextag.rl.distill import budget_config
+
+    assert main(["distill", str(tmp_path / "nope"), "--budget", "smoke"]) == 2
+    assert "expected a `dextag train` run directory" in capsys.readouterr().err
+    with pytest.raises(DextagError, match="expected one of smoke, cpu, gpu"):
+        budget_config("huge")
+    assert budget_config("smoke", iterations=3).iterations == 3
