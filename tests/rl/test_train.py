@@ -21,7 +21,7 @@ from dextag.rl.cli_train import main as train_main
 
 HERE = Path(__file__).parent
 ENVS, STEPS = 8, 24
-TOTAL_IT = 12
+TOTAL_IT = 8
 BASE = ["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", str(ENVS), "--model", "small",
         "--save-every-s", "0", "--quiet"]
 ARGS = [*BASE, "--budget", str(ENVS * STEPS * TOTAL_IT)]

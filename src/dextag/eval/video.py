@@ -38,6 +38,8 @@ class TactileVideo:
         self.model = env.backend.sim.model
         self.data = mujoco.MjData(self.model)
         self.renderer = mujoco.Renderer(self.model, height=HEIGHT, width=WIDTH)
+        self.camera = mujoco.MjvCamera()  # a close view that follows the hand and the object
+        self.camera.distance, self.camera.azimuth, self.camera.elevation = 0.7, 150.0, -30.0
         self.refs = list(refs)
         self.frames: dict[int, list[np.ndarray]] = {i: [] for i in self.refs}
 
@@ -50,7 +52,8 @@ class TactileVideo:
                 continue
             self.data.qpos[:] = qpos[i].cpu().numpy()
             mujoco.mj_forward(self.model, self.data)
-            self.renderer.update_scene(self.data)
+            self.camera.lookat[:] = 0.5 * (env.state.object_pos[i] + env.state.wrist_pos[i]).cpu().numpy()
+            self.renderer.update_scene(self.data, self.camera)
             scene = self.renderer.render()
             ref_map = env.refs.frame(env.ref_idx[i:i + 1], env.t[i:i + 1], names=("tactile",))["tactile"][0]
             self.frames[i].append(np.concatenate([scene, map_image(ref_map), map_image(env.tactile_map[i])], axis=1))
