@@ -57,7 +57,7 @@ def test_dagger_learns_the_teacher_on_a_toy_env():
 
 def test_checkpoints_and_resume_continue_the_run(tmp_path):
     run = tmp_path / "run"
-    cfg = DistillConfig(iterations=2, steps_per_iter=4, epochs=1, save_every_it=1, model=SMALL)
+    cfg = DistillConfig(iterations=2, steps_per_iter=4, updates_per_iter=3, batch_size=32, save_every_it=1, model=SMALL)
     distill(cfg, run, progress=False, env=ToyStudentEnv(), teacher=teacher)
     assert (run / "checkpoints" / "last.pt").is_file() and (run / "checkpoints" / "student_000002.pt").is_file()
     with pytest.raises(DextagError, match="already exists"):

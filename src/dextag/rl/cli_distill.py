@@ -26,6 +26,7 @@ class Args:
     iterations: int | None = None  # override the budget's
     num_envs: int | None = None
     steps_per_iter: int | None = None
+    updates_per_iter: int | None = None  # minibatch updates per iteration (0: full epochs over the dataset)
     eval: Path | None = None  # evaluate this distill run: student vs teacher completion (object-only terminations)
     eval_split: str = "train"  # with --split: which references to evaluate (train | eval)
     threads: int | None = 1  # torch intra-op threads (1 is fastest on a shared CPU)
@@ -56,7 +57,7 @@ def main(argv: list[str]) -> int:
     else:
         if not args.teacher or not (Path(args.teacher) / "config.json").is_file():
             raise DextagError(f"distill:TEACHER_RUN: expected a `dextag train` run directory, found {args.teacher!r}")
-        overrides = {k: getattr(args, k) for k in ("iterations", "num_envs", "steps_per_iter")
+        overrides = {k: getattr(args, k) for k in ("iterations", "num_envs", "steps_per_iter", "updates_per_iter")
                      if getattr(args, k) is not None}
         cfg = budget_config(args.budget, teacher=str(args.teacher), seed=args.seed, split=args.split,
                             beta0=args.beta0, beta_decay=args.beta_decay, **overrides)

@@ -202,7 +202,8 @@ class ResidualTeacher:
 # --- configuration -----------------------------------------------------------------------------------
 
 # name -> (iterations, num_envs, steps_per_iter): `--budget`. cpu: sized for <= 1 h on the shared 2-core box.
-DISTILL_BUDGETS = {"smoke": (2, 8, 8), "cpu": (30, 32, 32), "gpu": (300, 1024, 48)}
+# cpu: measured ~12 env steps/s for the rollout and ~2.5 s per 256-sample update on the shared box.
+DISTILL_BUDGETS = {"smoke": (2, 8, 8), "cpu": (12, 32, 24), "gpu": (300, 1024, 48)}
 
 @dataclass
 class DistillConfig:
@@ -213,7 +214,8 @@ class DistillConfig:
     steps_per_iter: int = 32  # rollout steps per env per iteration
     beta0: float = 1.0  # probability of executing the teacher's action at iteration 0
     beta_decay: float = 0.8  # beta_i = beta0 * beta_decay ** i
-    epochs: int = 4  # passes over the aggregated dataset per iteration
+    epochs: int = 4  # passes over the aggregated dataset per iteration (when updates_per_iter is 0)
+    updates_per_iter: int = 0  # > 0: this many random minibatches per iteration instead (cost stays flat)
     batch_size: int = 512
     learning_rate: float = 5e-4
     buffer_size: int = 50_000  # aggregated (obs, teacher action) pairs kept (FIFO)
@@ -238,7 +240,8 @@ def budget_config(budget: str, **overrides) -> DistillConfig:
     if budget not in DISTILL_BUDGETS:
         raise DextagError(f"distill:--budget: expected one of {', '.join(DISTILL_BUDGETS)}, found {budget!r}")
     it, n, steps = DISTILL_BUDGETS[budget]
-    return DistillConfig(**{"iterations": it, "num_envs": n, "steps_per_iter": steps, **overrides})
+    sized = {"updates_per_iter": 12, "batch_size": 256} if budget in ("smoke", "cpu") else {}
+    return DistillConfig(**{"iterations": it, "num_envs": n, "steps_per_iter": steps, **sized, **overrides})
 
 
 def config_to_dict(cfg: DistillConfig) -> dict:
@@ -289,20 +292,26 @@ class Distiller:
         for k, v in new.items():
             self.buffer[k] = v if k not in self.buffer else torch.cat([self.buffer[k], v])[-self.cfg.buffer_size:]
 
+    def _batches(self, n: int):
+        if self.cfg.updates_per_iter > 0:
+            for _ in range(self.cfg.updates_per_iter):
+                yield torch.randint(0, n, (min(self.cfg.batch_size, n),), generator=self.generator)
+            return
+        for _ in range(self.cfg.epochs):
+            perm = torch.randperm(n, generator=self.generator)
+            yield from (perm[i:i + self.cfg.batch_size] for i in range(0, n, self.cfg.batch_size))
+
     def _fit(self) -> float:
         n = len(self.buffer["target"])
         losses = []
-        for _ in range(self.cfg.epochs):
-            perm = torch.randperm(n, generator=self.generator)
-            for i in range(0, n, self.cfg.batch_size):
-                idx = perm[i:i + self.cfg.batch_size]
-                pred = self.student(*(self.buffer[g][idx] for g in STUDENT_GROUPS))
-                loss = (pred - self.buffer["target"][idx]).square().mean()
-                self.optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(self.student.parameters(), 1.0)
-                self.optimizer.step()
-                losses.append(loss.item())
+        for idx in self._batches(n):
+            pred = self.student(*(self.buffer[g][idx] for g in STUDENT_GROUPS))
+            loss = (pred - self.buffer["target"][idx]).square().mean()
+            self.optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(self.student.parameters(), 1.0)
+            self.optimizer.step()
+            losses.append(loss.item())
         return float(np.mean(losses))
 
     # loop -------------------------------------------------------------------------------------------
