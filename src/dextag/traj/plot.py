@@ -13,20 +13,22 @@ from dextag.traj.path import ObjectTrajectory
 
 def plot_trajectory(traj: ObjectTrajectory, path: str | Path, point: np.ndarray | None = None,
                     title: str = "") -> Path:
-    """`point` (T,3) m, world: the tracked point (the pen tip); default the object origin."""
+    """`point` (T,3) m, world: the tracked point (the pen tip); default the object origin.
+    Left panel: top view (x, y) for writing, side view (x, z) for trajectories without pen contact."""
     plt = _pyplot()
     p = traj.object_pos if point is None else point
     fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [1.3, 1]})
     down = traj.pen_down
-    up_xy = np.where(down[:, None], np.nan, p[:, :2])
+    cols = [0, 1] if down.any() else [0, 2]  # writing: top view; swings: side view (x, z)
+    up_xy = np.where(down[:, None], np.nan, p[:, cols])
     ax_xy.plot(up_xy[:, 0], up_xy[:, 1], "--", color="0.6", lw=0.8, label="tool up")
     if down.any():
-        dn = np.where(down[:, None], p[:, :2], np.nan)
+        dn = np.where(down[:, None], p[:, cols], np.nan)
         ax_xy.plot(dn[:, 0], dn[:, 1], "-", color="C0", lw=2.0, label="pen down")
-    ax_xy.plot(*p[0, :2], "go", label="start")
-    ax_xy.set_aspect("equal")
+    ax_xy.plot(*p[0, cols], "go", label="start")
+    ax_xy.set_aspect("equal", adjustable="datalim")
     ax_xy.set_xlabel("x (m, world)")
-    ax_xy.set_ylabel("y (m, world)")
+    ax_xy.set_ylabel("y (m, world)" if cols[1] == 1 else "z (m, world)")
     ax_xy.legend(loc="best", fontsize=8)
     for k, name in enumerate(ObjectTrajectory.PHASES):
         sel = traj.phase == k
