@@ -49,17 +49,17 @@ def main(argv: list[str]) -> int:
         pos, rot, _, _ = arm.fk(qa)
         wp, wq = pos.numpy(), mat_to_quat(rot).numpy()
     retarget_hand(tips[:50], hand, cfg)  # warm-up
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     _, res, _, _ = retarget_hand(tips, hand, cfg)
-    t_hand = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t_hand, c_hand = time.perf_counter() - t0, time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
     _, pe, _, bad = retarget_arm(wp, wq, arm, cfg)
-    t_arm = time.perf_counter() - t0
+    t_arm, c_arm = time.perf_counter() - t0, time.process_time() - c0
     n = len(tips)
     record("retarget", {
         "frames": n, "source": args.data or "random FK targets", "threads": args.threads,
         "frames_per_s": round(n / (t_hand + t_arm), 1), "hand_frames_per_s": round(n / t_hand, 1),
-        "arm_frames_per_s": round(n / t_arm, 1), "tip_residual_mean_mm": round(float(res.mean()) * 1000, 2),
+        "arm_frames_per_s": round(n / t_arm, 1), "frames_per_cpu_s": round(n / (c_hand + c_arm), 1), "tip_residual_mean_mm": round(float(res.mean()) * 1000, 2),
         "arm_unreachable_frames": int(bad.sum()), "note": "2-core CPU shared with 7 other engineers"},
         append=not args.no_append)
     return 0
