@@ -43,6 +43,11 @@ def main(argv: list[str]) -> int:
     args = tyro.cli(Args, args=argv)
     torch.set_num_threads(1)  # per-step work is tiny; a real-time loop must not wait on a thread pool
     policy = OnnxPolicy(args.policy)
+    if policy.manifest.get("kind") != "student":
+        from dextag.errors import DextagError
+
+        raise DextagError(f"{args.policy}:kind: expected a student model (the teacher needs privileged tactile and "
+                          f"object state a robot does not have), found {policy.manifest.get('kind')!r}")
     target = load_target(args.traj, args.demo)
     print(f"target {target.demo_id} ({target.object}): {len(target.pos)} frames; policy {args.policy} "
           f"({policy.manifest.get('kind')})")

@@ -9,7 +9,9 @@ Manifest (`MANIFEST_SCHEMA_VERSION` = 1):
   stop}] column slices of the last axis (from `envs.obs.obs_spec`)};
 - `outputs`: [{`name` "actions", `shape` [−1, 27]}];
 - `joint_names` (27: xArm7 joint1..7, WUJI hand 20, MJCF order) and `action_space`:
-  {`type` "normalised_joint_targets", `ctrl_low`, `ctrl_high`} (rad; target = low + (a+1)/2·(high−low));
+  {`type` "normalised_joint_targets", `ctrl_low`, `ctrl_high`} (rad; target = low + (a+1)/2·(high−low)),
+  or for a teacher trained in residual mode `type` "residual_joint_targets" + `residual_scale`
+  (target = reference joints of the next frame + scale·a);
 - `control_rate_hz`, `future_offsets` (frames ahead of the current one), `points_frame`, `camera`
   (the wrist-camera config the student was trained with); observation normalisation is inside the model.
 """
@@ -112,10 +114,15 @@ def export_teacher(run: Path, path: Path) -> Path:
     module = actor.as_onnx()
     low, high = default_ctrl_range()
     inputs = {"obs": torch.zeros(1, *group_shape(spec, "policy")), "future": torch.zeros(1, *group_shape(spec, "future"))}
+    action_space = {"type": "normalised_joint_targets", "ctrl_low": list(map(float, low)),
+                    "ctrl_high": list(map(float, high))}
+    if getattr(cfg, "action_mode", "absolute") == "residual":  # target = reference joints(t+1) + scale * a
+        from dextag.envs.tracking import TrackingEnvConfig
+
+        action_space |= {"type": "residual_joint_targets", "residual_scale": TrackingEnvConfig().residual_scale}
     manifest = {"kind": "teacher", "source": str(run), "terms": {"obs": _terms("policy", cfg.variant),
                                                                  "future": _terms("future", cfg.variant)},
-                "action_space": {"type": "normalised_joint_targets", "ctrl_low": list(map(float, low)),
-                                 "ctrl_high": list(map(float, high))},
+                "action_space": action_space,
                 "future_offsets": FUTURE_OFFSETS.tolist()}
     return _export(module, inputs, path, manifest)
 
