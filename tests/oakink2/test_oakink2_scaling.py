@@ -132,3 +132,29 @@ def test_each_method_trains_through_rl_train_with_its_env_factory(tmp_path):
         assert tcfg.env_factory == factory and tcfg.variant == "no_tactile"  # OakInk2 has no tactile signal
         assert tcfg.task == "cup" and tcfg.split == str(tmp_path / "split.json") and tcfg.action_mode == "residual"
         tcfg.check()
+
+
+def _retargeted_fixture(root):
+    from dextag.data.importers.oakink2 import OakInk2Config, import_oakink2
+    from dextag.data.oakink2_fixtures import write_fixture
+    from dextag.data.store import write_dataset
+    from dextag.retarget.reference import retarget_dataset
+
+    write_fixture(root, per_category={"cup": 2}, seconds=0.6, seed=2)
+    report = import_oakink2(OakInk2Config(root=root, objects="builtin", categories=("cup",)), progress=False)
+    write_dataset(root / "oak.h5", report.demos, catalogue=report.catalogue)
+    retarget_dataset(root / "oak.h5", root / "refs.h5", progress=False)
+    return root / "refs.h5", [d.demo_id for d in report.demos]
+
+
+@pytest.mark.parametrize("method", ["maniptrans", pytest.param("dextag", marks=pytest.mark.slow)])
+def test_run_group_trains_evaluates_and_resumes_a_real_policy(tmp_path, method):
+    """import -> retarget -> rl.train (smoke budget) -> evaluate_run on the group, through the real pieces."""
+    refs, ids = _retargeted_fixture(tmp_path / "oak")
+    cfg = sc.ScalingConfig(refs=refs, objects="cup", budget="smoke", model="small", action_mode="residual",
+                           out=tmp_path / "out", runs=tmp_path / "runs")
+    result = sc.run_group(cfg, method, "cup", ids)
+    assert set(result.completion) == set(ids) == set(result.floor)
+    assert all(0.0 <= c <= 1.0 for c in [*result.completion.values(), *result.floor.values()])
+    assert result.train_hours > 0 and (tmp_path / "out" / "groups").is_dir()
+    assert sc.run_group(cfg, method, "cup", ids) == result  # resumed from the saved group, not retrained
