@@ -275,11 +275,11 @@ __all__ = ["write_fixture", "write_malicious_pickle", "FixtureSequence", "SYNTHE
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m dextag.data.oakink2_fixtures OUT [--cup N --spoon N --stick N --seconds S --seed K]`."""
+    """`dextag data oakink2-fixtures OUT [--cup N --spoon N --stick N --seconds S --seed K]` (or python -m)."""
     import argparse
     import sys
 
-    parser = argparse.ArgumentParser(prog="python -m dextag.data.oakink2_fixtures",
+    parser = argparse.ArgumentParser(prog="dextag data oakink2-fixtures",
                                      description="Write a SYNTHETIC OakInk2-format tree (tests, CPU experiments).")
     parser.add_argument("out", type=Path)
     for category, default in (("cup", 4), ("spoon", 4), ("stick", 2)):
