@@ -8,6 +8,7 @@ from pathlib import Path
 import tyro
 
 from dextag.errors import DextagError
+from dextag.rl.budgets import resolve_budget
 
 EXPERIMENTS = {
     "ablation": "dextag.eval.cli:ablation_main",
@@ -28,7 +29,7 @@ def ablation_main(argv: list[str]) -> int:
     out = _out(args, "ablation")
     results = run(ablation_jobs(args, out), args)
     header = (f"# Tactile reward ablation — task `{args.object}`, budget `{args.budget}`, {args.seeds} seed(s)\n\n"
-              f"References: `{args.refs}`; model `{args.model}`; actions `{args.action_mode}`.")
+              f"References: `{args.refs}`; model `{args.model or resolve_budget(args.budget).model}`; actions `{args.action_mode}`.")
     print(write_ablation_report(results, out, header, LABELS, PAPER_ORDER))
     return 0
 
@@ -42,7 +43,7 @@ def splits_main(argv: list[str]) -> int:
     jobs = splits_jobs(args, out, reference_ids(args.refs))
     results = run(jobs, args)
     header = (f"# Train/eval splits — task `{args.object}`, budget `{args.budget}`, {args.splits} split(s) per "
-              f"ratio\n\nReferences: `{args.refs}`; model `{args.model}`; actions `{args.action_mode}`.")
+              f"ratio\n\nReferences: `{args.refs}`; model `{args.model or resolve_budget(args.budget).model}`; actions `{args.action_mode}`.")
     print(write_splits_report(results, out, header))
     return 0
 
