@@ -32,6 +32,7 @@ class RetargetConfig:
     hand_smooth_reg: float = 2e-5  # pass-2 pull toward the moving average, m^2/rad^2
     arm_ik: ArmIKConfig = field(default_factory=ArmIKConfig)
     smooth_window: int = 5  # frames of the moving average
+    arm_chunk: int = 32  # frames solved together, warm-started from the previous chunk
     scale_fingertips: bool = True  # map the human hand size onto the robot's
     scale_range: tuple[float, float] = (0.7, 1.1)
     dtype: str = "float32"  # hand IK precision (float32: ~2x faster, residuals unchanged at 0.01 mm)
@@ -104,8 +105,15 @@ def retarget_arm(wrist_pos: np.ndarray, wrist_quat: np.ndarray, arm: ArmChain, c
     """Palm at the wrist pose: q (T,7), pos err (T,), rot err (T,), unreachable (T,) bool."""
     pos = torch.as_tensor(wrist_pos, dtype=F64)
     rot = quat_to_mat(torch.as_tensor(wrist_quat, dtype=F64))
-    home = torch.tensor(XARM_HOME, dtype=F64).expand(len(pos), 7).clone()
-    q1, _, _ = solve_arm(arm, pos, rot, home, cfg=cfg.arm_ik)
+    # warm start along time: chunk k starts from the last solution of chunk k-1 (one IK branch, continuous)
+    q1 = torch.zeros(len(pos), 7, dtype=F64)
+    seed = torch.tensor(XARM_HOME, dtype=F64)[None]
+    step = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": max(cfg.arm_ik.iters // 3, 6)})
+    for k, a in enumerate(range(0, len(pos), cfg.arm_chunk)):
+        b = min(a + cfg.arm_chunk, len(pos))
+        init = seed.expand(b - a, 7).clone()
+        q1[a:b], _, _ = solve_arm(arm, pos[a:b], rot[a:b], init, q_ref=init, cfg=cfg.arm_ik if k == 0 else step)
+        seed = q1[b - 1:b]
     smooth = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": max(cfg.arm_ik.iters // 2, 5)})
     q2, pe, re = solve_arm(arm, pos, rot, q1, q_ref=moving_average(q1, cfg.smooth_window), cfg=smooth)
     bad = (pe > cfg.arm_ik.reach_pos_tol) | (re > cfg.arm_ik.reach_rot_tol)
