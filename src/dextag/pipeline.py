@@ -40,7 +40,7 @@ class DemoConfig:
     action_mode: str = "residual"
     """Teacher actions: `residual` (reference joints + correction) learns within a CPU demo budget;
     `absolute` is the paper's setting and needs the `cpu`/`paper` budgets."""
-    distill_budget: str = "demo"
+    distill_budget: str = "smoke"
     """DAgger budget preset."""
     seed: int = 0
     skip: tuple[str, ...] = ()
@@ -84,7 +84,10 @@ def stages(cfg: DemoConfig) -> list[Stage]:
         Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "1"],
               [s(train / "eval")]),
         Stage("distill", "DAgger student (tactile-free, point cloud)",
-              ["distill", s(train), "--budget", cfg.distill_budget, "--out", s(o / "student")], ["student"]),
+              ["distill", s(train), "--budget", cfg.distill_budget, "--out", s(o / "student"), "--quiet"],
+              [s(o / "student")]),
+        Stage("distill-eval", "student evaluation (object-only terminations)", ["distill", "--eval", s(o / "student")],
+              [s(o / "student")]),
         Stage("traj", "rule-based writing trajectory", ["traj", "pen", "--plan.text", "HELLO",
               "--out", s(o / "traj" / "hello.h5")], [s(o / "traj" / "hello.h5")]),
     ]
