@@ -33,6 +33,7 @@ class RetargetConfig:
     arm_ik: ArmIKConfig = field(default_factory=ArmIKConfig)
     smooth_window: int = 5  # frames of the moving average
     arm_chunk: int = 32  # frames solved together, warm-started from the previous chunk
+    max_joint_jump: float = 0.3  # rad per frame: larger steps are re-solved from the previous frame
     scale_fingertips: bool = True  # map the human hand size onto the robot's
     scale_range: tuple[float, float] = (0.7, 1.1)
     dtype: str = "float32"  # hand IK precision (float32: ~2x faster, residuals unchanged at 0.01 mm)
@@ -128,6 +129,17 @@ def retarget_arm(wrist_pos: np.ndarray, wrist_quat: np.ndarray, arm: ArmChain, c
         fixed = (pn <= cfg.arm_ik.reach_pos_tol) & (rn <= cfg.arm_ik.reach_rot_tol)
         q2[idx[fixed]], pe[idx[fixed]], re[idx[fixed]] = qn[fixed], pn[fixed], rn[fixed]
         bad = (pe > cfg.arm_ik.reach_pos_tol) | (re > cfg.arm_ik.reach_rot_tol)
+    # continuity repair: a frame that jumps from its predecessor is re-solved from it (sequentially)
+    one = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": 20})
+    for k in range(1, len(q2)):
+        if float((q2[k] - q2[k - 1]).abs().max()) <= cfg.max_joint_jump:
+            continue
+        qk, pk, rk = solve_arm(arm, pos[k:k + 1], rot[k:k + 1], q2[k - 1:k].clone(), q_ref=q2[k - 1:k], cfg=one)
+        ok_before = bool(pe[k] <= cfg.arm_ik.reach_pos_tol and re[k] <= cfg.arm_ik.reach_rot_tol)
+        ok_after = bool(pk[0] <= cfg.arm_ik.reach_pos_tol and rk[0] <= cfg.arm_ik.reach_rot_tol)
+        if ok_after or not ok_before:
+            q2[k], pe[k], re[k] = qk[0], pk[0], rk[0]
+    bad = (pe > cfg.arm_ik.reach_pos_tol) | (re > cfg.arm_ik.reach_rot_tol)
     return q2, pe, re, bad
 
 
