@@ -51,7 +51,10 @@ def main(argv: list[str]) -> int:
     resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                 "config": dataclasses.asdict(cfg), "summary": summary}
     write_text_atomic(args.out.with_suffix(".synth.json"), json.dumps(resolved, indent=1, default=str))
-    print(json.dumps({k: v for k, v in summary.items() if k != "import_report"}))
+    print(json.dumps({k: v for k, v in summary.items() if k not in ("import_report", "dropped")}
+                     | {"dropped_demos": len(summary["dropped"])}))
     for line in summary["import_report"]:
         print(f"import: {line}")
+    for line in summary["dropped"]:
+        print(f"dropped: {line}")
     return 0

@@ -233,16 +233,40 @@ def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str
 
     t0 = time.perf_counter()
     gen = generate(object_name, n, noise, seed, work_dir, cfg, progress)
+    summary = import_raw(gen.demos, gen.calibration, out, noise, seed)
+    summary.update({"object": object_name, "n_recordings": n, "noise": noise, "seed": seed,
+                    "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
+                    "seconds_total": round(time.perf_counter() - t0, 2)})
+    return summary
+
+
+def import_raw(demo_paths, calibration_paths, out: str | Path, noise: str = "", seed: int = 0) -> dict:
+    """Calibrate + import raw recordings into one dataset. Demos the schema rejects (e.g. a short piece left
+    after a long stream gap) are dropped and listed in the summary instead of failing the whole dataset."""
+    from dextag.data.calibrate import background, calibration_maps
+    from dextag.data.importers.wuji_glove import import_recording
+    from dextag.data.layout import load_layout
+    from dextag.data.store import write_dataset
+    from dextag.errors import ValidationError
+
     layout = load_layout()
-    bg = background(calibration_maps(gen.calibration), layout.valid)
+    bg = background(calibration_maps(calibration_paths), layout.valid)
     demos, report = [], []
-    for path in gen.demos:
+    for path in demo_paths:
         for demo in import_recording(path, background=bg, report=report):
             demo.source = "synthetic"
             demos.append(demo)
-    write_dataset(out, demos, background=bg, calibration={
-        "method": "pixelwise max of no-object calibration recordings (synthetic)",
-        "poses": ",".join(CALIBRATION_POSES), "noise": noise, "seed": seed})
-    return {"out": str(out), "object": object_name, "n_recordings": n, "n_demos": len(demos), "noise": noise,
-            "seed": seed, "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
-            "seconds_total": round(time.perf_counter() - t0, 2), "import_report": report}
+    calibration = {"method": "pixelwise max of no-object calibration recordings (synthetic)",
+                   "poses": ",".join(CALIBRATION_POSES), "noise": noise, "seed": seed}
+    dropped: list[str] = []
+    for _ in range(3):
+        try:
+            write_dataset(out, demos, background=bg, calibration=calibration)
+            break
+        except ValidationError as err:
+            bad = {d.demo_id for d in demos if any(f":{d.demo_id}/" in p or f":{d.demo_id}:" in p for p in err.problems)}
+            if not bad:
+                raise
+            dropped += [f"{p}" for p in err.problems]
+            demos = [d for d in demos if d.demo_id not in bad]
+    return {"out": str(out), "n_demos": len(demos), "dropped": dropped, "import_report": report}

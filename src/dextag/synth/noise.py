@@ -72,7 +72,8 @@ def perturb_quat(q: np.ndarray, sigma: float | np.ndarray, rng: np.random.Genera
 
 def fingertips(t: np.ndarray, pos: np.ndarray, quat: np.ndarray, cfg: NoiseConfig, rng: np.random.Generator):
     """EMF fingertip measurement (n,5,3), (n,5,4): truth + drift + white noise."""
-    drift = smooth_drift(t, (5, 3), cfg.emf_drift, rng)
+    # EMF field distortion moves all fingertips alike (common mode, 80 %) plus a per-finger part
+    drift = (0.8 * smooth_drift(t, (1, 3), cfg.emf_drift, rng) + 0.6 * smooth_drift(t, (5, 3), cfg.emf_drift, rng))
     return pos + drift + rng.normal(0.0, cfg.emf_white, pos.shape), perturb_quat(quat, cfg.emf_rot, rng)
 
 
@@ -102,6 +103,8 @@ def object_estimate(pos: np.ndarray, quat: np.ndarray, cfg: NoiseConfig, rng: np
     lost = np.zeros(n, bool)
     n_bursts = rng.binomial(n, cfg.obj_lost_rate / 2.0) if cfg.obj_lost_rate > 0 else 0
     for start in rng.integers(1, max(n - 4, 2), size=n_bursts):
+        if lost[max(start - 4, 0):start + 6].any():  # keep bursts apart: a merged gap would split the demo
+            continue
         lost[start:start + int(rng.integers(1, 4))] = True
     lost[0] = lost[-1] = False  # the importer needs valid ends to bracket
     return p, q, conf, lost
