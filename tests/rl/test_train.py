@@ -75,7 +75,8 @@ def test_interrupt_then_resume_continues(tmp_path, sig):
     proc.wait(timeout=60)
     assert proc.returncode != 0
     done = load_checkpoint(run)["iterations"]
-    assert 3 <= done < TOTAL_IT
+    # kill -9 may land between an iteration's progress row and its checkpoint: resume then drops that row
+    assert 2 <= done < TOTAL_IT
     if sig == signal.SIGINT:  # Ctrl-C saves the last complete iteration on the way out
         assert done == len(_rows(run))
         assert proc.returncode == 130
