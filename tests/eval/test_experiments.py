@@ -68,3 +68,15 @@ def test_split_references_and_errors():
         experiment_main(["nope"])
     with pytest.raises(DextagError, match="--variants"):
         experiment_main(["ablation", *COMMON, "--variants", "bogus", "--out", os.devnull])
+
+
+def test_ray_dispatch_needs_ray():
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        from dextag.eval.jobs import run_jobs
+
+        with pytest.raises(DextagError, match="--ray"):
+            run_jobs([], ray_address="auto")
+    else:
+        pytest.skip("ray is installed: the missing-ray error path cannot be exercised")
