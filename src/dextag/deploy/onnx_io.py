@@ -19,6 +19,7 @@ Manifest (`MANIFEST_SCHEMA_VERSION` = 1):
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import asdict
 from pathlib import Path
 
@@ -59,7 +60,8 @@ def _export(module: nn.Module, inputs: dict[str, torch.Tensor], path: Path, mani
     path = Path(path)
     names = list(inputs)
     dynamic = {n: {0: "batch"} for n in names} | {"actions": {0: "batch"}}
-    with atomic_path(path, suffix=".onnx") as tmp:
+    with atomic_path(path, suffix=".onnx") as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # the TorchScript exporter: dynamic axes, opset 18
         torch.onnx.export(module, tuple(inputs.values()), str(tmp), input_names=names, output_names=["actions"],
                           opset_version=OPSET, dynamic_axes=dynamic, dynamo=False)
     g = torch.Generator().manual_seed(seed)
