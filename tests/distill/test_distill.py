@@ -87,3 +87,27 @@ def test_distill_cli_rejects_a_missing_teacher_and_a_bad_budget(tmp_path, capsys
     with pytest.raises(DextagError, match="expected one of smoke, cpu, gpu"):
         budget_config("huge")
     assert budget_config("smoke", iterations=3).iterations == 3
+
+
+def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
+    pytest.importorskip("dextag.tactile.points")
+    from dextag.envs.reference import ReferenceSet
+    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig, build_backend
+    from dextag.rl.distill import PointCloudEnv, ResidualTeacher
+    from dextag.sensors.camera import WristCameraConfig
+
+    cfg = TrackingEnvConfig(num_envs=2, student=True, print_spec=False)
+    backend, _, obj = build_backend(cfg)
+    home = backend.state().index(torch.zeros(1, dtype=torch.long))
+    env = TrackingEnv(cfg, ReferenceSet.hold(home, "pen", 10, object_parts=obj.parts))
+    pce = PointCloudEnv(env, WristCameraConfig(n_points=32))
+    obs = pce.get_observations()
+    assert obs["student_points"].shape == (2, 32, 3) and torch.isfinite(obs["student_points"]).all()
+    assert obs["student"].shape == (2, 736) and obs["student_future"].shape == (2, 16, 7)
+    # a zero residual means "the reference joints of the next frame": relabelled into the absolute action for them
+    labels = ResidualTeacher(lambda o: torch.zeros(2, 27), pce, 0.5)(obs)
+    ref_next = env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"]
+    torch.testing.assert_close(env._ctrl(labels), torch.maximum(torch.minimum(ref_next, env.ctrl_high), env.ctrl_low),
+                               atol=1e-5, rtol=0)
+    obs2, _, _, _ = pce.step(labels)
+    assert obs2["student_points"].shape == (2, 32, 3)
