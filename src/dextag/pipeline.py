@@ -81,7 +81,7 @@ def stages(cfg: DemoConfig) -> list[Stage]:
               ["train", "--task", cfg.train_task, "--refs", s(refs), "--budget", cfg.train_budget,
                "--action-mode", cfg.action_mode, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
               [s(train)]),
-        Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "1"],
+        Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "3"],
               [s(train / "eval")]),
         Stage("distill", "DAgger student (tactile-free, point cloud)",
               ["distill", s(train), "--budget", cfg.distill_budget, "--out", s(o / "student"), "--quiet"],

@@ -14,27 +14,33 @@ FIGURES = [
     ("Glove layout", ["glove_layout.png"], "24×32 glove map regions; fingertip pixel sets P_1..P_5 outlined."),
     ("Demonstrations", ["plots/*.png"], "Tactile maps over time and fingertip / wrist / object trajectories of one demo."),
     ("Dataset QA", ["qa/*.png"], "Contact timelines (tactile vs geometric gates vs truth), residuals, noise statistics."),
-    ("Training", ["train/*.png", "eval/*.png"], "Learning curve and evaluation of the teacher."),
-    ("Distillation", ["student/*.png"], "Student vs teacher."),
+    ("Training", ["train/eval/*.png"], "Learning curve of the teacher (PPO)."),
     ("Rule-based trajectory", ["traj/*.png"], "The planned pen path for the text HELLO."),
 ]
 
 
+def _pct(x) -> str:
+    return "–" if x is None else f"{100 * x:.1f}"
+
+
 def _eval_table(run: Path) -> list[str]:
-    lines = []
-    for name, folder in (("teacher", run / "eval"), ("student", run / "student")):
-        for summary in sorted(folder.glob("**/summary.json")) if folder.exists() else []:
-            data = json.loads(summary.read_text())
-            if not lines:
-                lines += ["| policy | split | completion (%) | Obj | Hand | open-loop replay floor (%) |",
-                          "|---|---|---|---|---|---|"]
-            comp = data.get("completion_mean", float("nan")) * 100
-            comp_sd = data.get("completion_std", float("nan")) * 100
-            floor = data.get("replay_completion_mean")
-            floor_s = f"{floor * 100:.1f}" if floor is not None else "–"
-            lines.append(f"| {name} | {data.get('split', '?')} | {comp:.1f} ± {comp_sd:.1f} | "
-                         f"{data.get('obj_mean', float('nan')):.3f} | {data.get('hand_mean', float('nan')):.3f} | {floor_s} |")
-    return lines
+    """Teacher rows from `dextag eval` (`train/eval/<split>.json`), student rows from `dextag distill --eval`."""
+    lines = ["| policy | references | completion (%) | Obj | Hand | open-loop replay floor (%) |",
+             "|---|---|---|---|---|---|"]
+    for path in sorted((run / "train" / "eval").glob("*.json")):
+        data = json.loads(path.read_text())
+        summ, floor = data["summary"], data.get("replay_floor", {}).get("summary", {})
+        lines.append(f"| teacher ({data.get('variant')}, {data.get('task')}) | {data.get('references')} {data.get('split')} | "
+                     f"{_pct(summ['completion']['mean'])} ± {_pct(summ['completion']['std'])} | "
+                     f"{summ['obj']['mean']:.3f} | {summ['hand']['mean']:.3f} | "
+                     f"{_pct(floor.get('completion', {}).get('mean'))} |")
+    student = run / "student" / "eval_all.json"
+    if student.exists():
+        data = json.loads(student.read_text())
+        n = len(data["student"]["per_reference"])
+        for name in ("teacher", "student"):
+            lines.append(f"| {name}, object-only terminations | {n} | {_pct(data[name]['mean_completion'])} | – | – | – |")
+    return lines if len(lines) > 2 else []
 
 
 def write_report(run: Path, state: dict) -> Path:
@@ -48,7 +54,10 @@ def write_report(run: Path, state: dict) -> Path:
         md.append(f"| {name} | {info.get('status')} | {info.get('seconds', '')} | `{info.get('command', '')}` |")
     table = _eval_table(run)
     if table:
-        md += ["", "## Results", ""] + table
+        md += ["", "## Results", "", "Trajectory Completion from frame 0 of every reference (deterministic policy). "
+               "The replay floor commands the retargeted reference joints open loop; a policy must beat it.", ""] + table
+    if (run / "qa" / "report.md").exists():
+        md += ["", "Full dataset QA report: [qa/report.md](qa/report.md)."]
     inspect = run / "inspect.md"
     if inspect.exists():
         md += ["", "## Dataset", "", inspect.read_text().strip()]

@@ -37,15 +37,22 @@ def test_demo_stages_are_all_known_commands():
 
 
 def test_report_lists_stages_results_and_figures(tmp_path):
-    (tmp_path / "eval").mkdir()
-    (tmp_path / "eval" / "summary.json").write_text(json.dumps(
-        {"split": "train", "completion_mean": 0.5, "completion_std": 0.1, "obj_mean": 1.0, "hand_mean": 2.0,
-         "replay_completion_mean": 0.2}))
+    stat = lambda m, sd: {"mean": m, "std": sd}  # noqa: E731
+    summary = {"completion": stat(0.5, 0.1), "obj": stat(1.0, 0), "hand": stat(2.0, 0), "agreement": stat(0.9, 0)}
+    (tmp_path / "train" / "eval").mkdir(parents=True)
+    (tmp_path / "train" / "eval" / "train.json").write_text(json.dumps(
+        {"split": "train", "task": "pen-pickup", "variant": "full", "references": 4, "summary": summary,
+         "replay_floor": {"summary": {**summary, "completion": stat(0.2, 0.0)}}}))
+    (tmp_path / "student").mkdir()
+    (tmp_path / "student" / "eval_all.json").write_text(json.dumps(
+        {"teacher": {"mean_completion": 0.4, "per_reference": {"a": 0.4}},
+         "student": {"mean_completion": 0.3, "per_reference": {"a": 0.3}}}))
     (tmp_path / "scene.png").write_bytes(b"\x89PNG")
     out = write_report(tmp_path, {"synth": {"status": "done", "seconds": 1.5, "command": "dextag data synth"}})
     text = out.read_text()
     assert "| synth | done | 1.5 |" in text
-    assert "| teacher | train | 50.0 ± 10.0 | 1.000 | 2.000 | 20.0 |" in text
+    assert "| teacher (full, pen-pickup) | 4 train | 50.0 ± 10.0 | 1.000 | 2.000 | 20.0 |" in text
+    assert "| student, object-only terminations | 1 | 30.0 | – | – | – |" in text
     assert "![scene](scene.png)" in text
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and 'src="scene.png"' in html
