@@ -55,6 +55,9 @@ def make_env(cfg, mode: str, ids: list[str] | None):
     if cfg.pickup_only:
         refs.lengths = pickup_lengths(cfg.refs, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
     num_envs = cfg.resolved_budget().num_envs if mode == "train" else refs.num_refs
+    # One backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch.
+    backend = "warp" if str(cfg.device).startswith("cuda") else "cpu"
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
-                                seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode)
+                                seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode,
+                                backend=backend)
     return TrackingEnv(env_cfg, refs)
