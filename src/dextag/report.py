@@ -60,7 +60,10 @@ def write_report(run: Path, state: dict) -> Path:
         md += ["", "Full dataset QA report: [qa/report.md](qa/report.md)."]
     inspect = run / "inspect.md"
     if inspect.exists():
-        md += ["", "## Dataset", "", inspect.read_text().strip()]
+        # demote the table's own headings below this report's sections
+        body = "\n".join("###" + line.lstrip("#") if line.startswith("#") else line
+                         for line in inspect.read_text().strip().splitlines())
+        md += ["", "## Dataset", "", body]
     for title, patterns, caption in FIGURES:
         images = sorted({p for pat in patterns for p in run.glob(pat)})
         if not images:
@@ -87,5 +90,5 @@ def markdown_to_html(text: str, videos: list[str] = ()) -> str:
     body += "".join(f'<p><video src="{html.escape(v)}" controls width="640"></video></p>' for v in videos)
     style = ("body{font-family:sans-serif;max-width:980px;margin:2em auto;line-height:1.45;color:#222}"
              "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}"
-             "img{max-width:100%;border:1px solid #ddd;margin:4px 0}code{background:#f4f4f4}")
+             "img{max-width:760px;width:100%;border:1px solid #ddd;margin:4px 0}code{background:#f4f4f4}")
     return f"<!doctype html><html><head><meta charset='utf-8'><title>dextag demo report</title><style>{style}</style></head><body>{body}</body></html>"
