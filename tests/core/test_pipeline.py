@@ -56,3 +56,25 @@ def test_report_lists_stages_results_and_figures(tmp_path):
     assert "![scene](scene.png)" in text
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and 'src="scene.png"' in html
+
+
+def test_reproduce_stages_use_known_commands(tmp_path):
+    from dextag import reproduce
+    from dextag.cli import COMMANDS
+    from dextag.data.cli import SUBCOMMANDS
+    from dextag.eval.cli import EXPERIMENTS
+
+    for budget in reproduce.PRESETS:
+        for stage in reproduce.stages(reproduce.ReproduceConfig(budget=budget, out=tmp_path)):
+            assert stage.argv[0] in COMMANDS, stage.name
+            if stage.argv[0] == "data":
+                assert stage.argv[1] in SUBCOMMANDS, stage.name
+            if stage.argv[0] == "experiment":
+                assert stage.argv[1] in EXPERIMENTS, stage.name
+
+
+def test_reproduce_rejects_unknown_budget():
+    from dextag import reproduce
+
+    with pytest.raises(DextagError, match="--budget"):
+        reproduce.main(["--budget", "huge"])

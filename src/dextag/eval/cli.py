@@ -49,6 +49,9 @@ def splits_main(argv: list[str]) -> int:
 
 
 def main(argv: list[str]) -> int:
+    if argv and argv[0] in ("-h", "--help", "help"):
+        print("usage: dextag experiment {" + ",".join(EXPERIMENTS) + "} [options]\n\n" + (__doc__ or "").strip())
+        return 0
     if not argv or argv[0] not in EXPERIMENTS:
         raise DextagError(f"experiment: expected one of {', '.join(EXPERIMENTS)}, found {argv[0] if argv else 'nothing'}")
     module, _, func = EXPERIMENTS[argv[0]].partition(":")
