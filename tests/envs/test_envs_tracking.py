@@ -241,3 +241,12 @@ def test_penetrating_starts_are_redrawn_when_enabled(make_env, hold_refs):
     env.backend.state = deep
     env._reset_envs(torch.arange(4))
     assert calls == [4, 4, 4]  # redrawn twice, then the last draw stays
+
+
+def test_frame0_fraction_puts_that_share_of_training_starts_at_frame_zero(make_env, hold_refs):
+    refs = hold_refs(m=2, length=40)
+    assert (make_env(refs, num_envs=64, seed=3, rsi_frame0_fraction=1.0).start == 0).all()
+    starts = make_env(refs, num_envs=256, seed=3, rsi_frame0_fraction=0.5).start
+    share = (starts == 0).float().mean().item()  # uniform RSI alone puts ~1/35 of starts at 0
+    assert 0.35 < share < 0.65
+    assert (make_env(refs, num_envs=64, seed=3).start > 0).float().mean() > 0.9  # default: plain RSI

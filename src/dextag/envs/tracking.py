@@ -68,6 +68,7 @@ class TrackingEnvConfig:
     action_mode: str = "absolute"  # absolute: a in [-1,1] over ctrlrange | residual: ref joints + scale * a
     residual_scale: float = 0.5  # rad per unit action (residual mode)
     rsi_max_start: float = 0.9  # training starts uniformly in the first 90 % of a reference
+    rsi_frame0_fraction: float = 0.0  # share of training starts put at frame 0 (where evaluation starts)
     # optional redraw of training starts whose fingertips sit deeper than this in the object (off by default:
     # on the clean synthetic pen references 55 % of starts exceed 5 mm and redrawing biases RSI toward the
     # approach; measured 2026-12-13)
@@ -246,12 +247,16 @@ class TrackingEnv(VecEnv):
         span = ((self.refs.lengths[ref] - 1).float() * self.cfg.rsi_max_start).long().clamp_min(1)
         if self.refs.start_ok is None:
             start = (torch.rand(len(ids), generator=self.generator, device=self.device) * span).long()
-            return ref, start
-        # uniform over the reference's valid start frames in [0, span); frame 0 if none is valid
-        frames = torch.arange(self.refs.max_len, device=self.device)
-        weight = (self.refs.start_ok[ref] & (frames[None] < span[:, None])).float()
-        weight[weight.sum(dim=1) == 0, 0] = 1.0
-        start = torch.multinomial(weight, 1, generator=self.generator).squeeze(1)
+        else:
+            # uniform over the reference's valid start frames in [0, span); frame 0 if none is valid
+            frames = torch.arange(self.refs.max_len, device=self.device)
+            weight = (self.refs.start_ok[ref] & (frames[None] < span[:, None])).float()
+            weight[weight.sum(dim=1) == 0, 0] = 1.0
+            start = torch.multinomial(weight, 1, generator=self.generator).squeeze(1)
+        # a share of episodes starts where evaluation does (frame 0), so the approach is practised too
+        if self.cfg.rsi_frame0_fraction > 0:
+            from_first = torch.rand(len(ids), generator=self.generator, device=self.device) < self.cfg.rsi_frame0_fraction
+            start = torch.where(from_first, torch.zeros_like(start), start)
         return ref, start
 
     def _reset_envs(self, ids: Tensor, retries: int | None = None) -> None:

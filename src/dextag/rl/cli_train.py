@@ -28,6 +28,7 @@ class TrainArgs:
     num_envs: int | None = None
     device: str = "cpu"
     action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.5 rad * a)
+    frame0_fraction: float = 0.0  # share of training episodes started at frame 0 (evaluation's start); rest RSI
     model: str | None = None  # network sizes: paper (~1.6 M actor parameters) | small; default: the budget's
     out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
     resume: str | None = None  # RUN folder to continue
@@ -54,7 +55,8 @@ def main(argv: list[str]) -> int:
         cfg = TrainConfig(refs=args.refs, task=args.task or args.object, variant=args.variant, seed=args.seed,
                           split=args.split, budget=args.budget, num_envs=args.num_envs, device=args.device,
                           env_factory=args.env_factory, save_every_s=args.save_every_s,
-                          model=model_preset(args.model or resolve_budget(args.budget).model), action_mode=args.action_mode)
+                          model=model_preset(args.model or resolve_budget(args.budget).model), action_mode=args.action_mode,
+                          frame0_fraction=args.frame0_fraction)
         run = train(cfg, args.out, progress=not args.quiet)
     print(f"run: {run}")
     return 0

@@ -83,6 +83,7 @@ class TrainConfig:
     save_every_it: int | None = None  # additionally every N iterations (tests)
     env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
     action_mode: str = "absolute"  # env actions: absolute joint targets (paper) | residual on the reference joints
+    frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 

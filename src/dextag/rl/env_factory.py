@@ -59,5 +59,5 @@ def make_env(cfg, mode: str, ids: list[str] | None):
     backend = "warp" if str(cfg.device).startswith("cuda") else "cpu"
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
                                 seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode,
-                                backend=backend)
+                                backend=backend, rsi_frame0_fraction=cfg.frame0_fraction)
     return TrackingEnv(env_cfg, refs)
