@@ -27,9 +27,15 @@ def _eval_table(run: Path) -> list[str]:
     """Teacher rows from `dextag eval` (`train/eval/<split>.json`), student rows from `dextag distill --eval`."""
     lines = ["| policy | references | completion (%) | Obj | Hand | open-loop replay floor (%) |",
              "|---|---|---|---|---|---|"]
+    verdicts = []
     for path in sorted((run / "train" / "eval").glob("*.json")):
         data = json.loads(path.read_text())
         summ, floor = data["summary"], data.get("replay_floor", {}).get("summary", {})
+        if "completion" in floor:
+            diff = 100 * (summ["completion"]["mean"] - floor["completion"]["mean"])
+            verdicts.append(f"On the {data.get('split')} references the teacher is {abs(diff):.1f} points "
+                            f"{'above' if diff > 0 else 'below'} the open-loop replay floor"
+                            f"{'.' if diff > 0 else ': at this budget it has not learned to beat pure kinematics.'}")
         lines.append(f"| teacher ({data.get('variant')}, {data.get('task')}) | {data.get('references')} {data.get('split')} | "
                      f"{_pct(summ['completion']['mean'])} ± {_pct(summ['completion']['std'])} | "
                      f"{summ['obj']['mean']:.3f} | {summ['hand']['mean']:.3f} | "
@@ -40,7 +46,7 @@ def _eval_table(run: Path) -> list[str]:
         n = len(data["student"]["per_reference"])
         for name in ("teacher", "student"):
             lines.append(f"| {name}, object-only terminations | {n} | {_pct(data[name]['mean_completion'])} | – | – | – |")
-    return lines if len(lines) > 2 else []
+    return (lines + [""] + verdicts) if len(lines) > 2 else []
 
 
 def write_report(run: Path, state: dict) -> Path:
