@@ -7,11 +7,10 @@ experiment runners skip their finished runs):
 |---|---|
 | data (§III-A) | synthetic pen (100) and hammer (140) demonstrations, retargeted |
 | I  tactile reward ablation | `experiment ablation` on `pen-pickup`, `hammer-pickup` (cpu) or `pen`, `hammer` (paper) |
-| III retargeter splits | `experiment splits` on pen and hammer |
+| III retargeter splits, IV controller | `experiment splits --student` on pen and hammer (each split's teacher distilled) |
 | V  OakInk2 scaling | OakInk2-format fixtures (or your real OakInk2 folder) → import → retarget → `experiment scaling` |
 
-Not yet automated here (run by hand, see results/distill_pen_cpu/README.md): Table IV (controller
-splits: `dextag distill` per split through `dextag.rl.distill.distill_split`) and Table VI (stage
+Not yet automated here (run by hand, see results/distill_pen_cpu/README.md): Table VI (stage
 metrics: `dextag export` + `dextag deploy --robot sim --attempts 3` per reference).
 
 Compute: `cpu` is sized for a 2-core laptop and takes days, not hours (the per-run budget is the
@@ -70,8 +69,8 @@ def stages(cfg: ReproduceConfig) -> list[Stage]:
                          [s(o / f"ablation_{task}")]))
     for obj in ("pen", "hammer"):
         refs = s(o / "data" / f"{obj}_refs.h5")
-        out.append(Stage(f"splits-{obj}", f"Table III: retargeter train/eval splits ({obj})",
-                         ["experiment", "splits", "--refs", refs, "--object", obj, "--splits", s(splits),
+        out.append(Stage(f"splits-{obj}", f"Tables III + IV: retargeter and controller splits ({obj})",
+                         ["experiment", "splits", "--student", "--refs", refs, "--object", obj, "--splits", s(splits),
                           "--budget", run_budget, "--out", s(o / f"splits_{obj}"), *dispatch], [s(o / f"splits_{obj}")]))
     oak_root = cfg.oakink2 or o / "oakink2_fixtures"
     oak_demos, oak_refs = o / "data" / "oakink2.h5", o / "data" / "oakink2_refs.h5"

@@ -80,3 +80,28 @@ def test_ray_dispatch_needs_ray():
             run_jobs([], ray_address="auto")
     else:
         pytest.skip("ray is installed: the missing-ray error path cannot be exercised")
+
+
+def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
+    import dextag.rl.distill as distill
+
+    ids = [f"d{i}" for i in range(10)]
+    monkeypatch.setattr(experiments, "reference_ids", lambda refs: ids)
+    calls = []
+
+    def fake_distill_split(teacher_run, split, out, cfg, progress=False):
+        calls.append((Path(teacher_run).name, Path(split).name, cfg.iterations))
+        result = {"train": {"student": 0.5, "teacher": 0.75}, "eval": {"student": 0.25, "teacher": 0.5}}
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "split_result.json").write_text(json.dumps(result))
+        return result
+
+    monkeypatch.setattr(distill, "distill_split", fake_distill_split)
+    out = tmp_path / "ctl"
+    argv = ["splits", *COMMON, "--ratios", "1:9", "--splits", "1", "--out", str(out), "--student",
+            "--distill-iterations", "2"]
+    assert experiment_main(argv) == 0
+    assert calls == [("r1-9__k0", "r1-9__k0.json", 2)]
+    assert "| 1:9 | 0 | 50.0 / 25.0 | 75.0 / 50.0 |" in (out / "report.md").read_text()
+    assert experiment_main(argv) == 0  # resumed: the finished split is read back, not distilled again
+    assert len(calls) == 1

@@ -44,8 +44,36 @@ def splits_main(argv: list[str]) -> int:
     results = run(jobs, args)
     header = (f"# Train/eval splits — task `{args.object}`, budget `{args.budget}`, {args.splits} split(s) per "
               f"ratio\n\nReferences: `{args.refs}`; model `{args.model or resolve_budget(args.budget).model}`; actions `{args.action_mode}`.")
-    print(write_splits_report(results, out, header))
+    text = write_splits_report(results, out, header)
+    if args.student:
+        text += "\n\n" + controller_report(jobs, out, args)
+    print(text)
     return 0
+
+
+def controller_report(jobs, out: Path, args) -> str:
+    """Distil every split's teacher (resumable: a finished split is read back) and append the table of
+    student vs teacher completion (object-only terminations) to the splits report."""
+    import json
+
+    from dextag.rl.distill import DistillConfig, distill_split
+    from dextag.utils.atomic import write_text_atomic
+
+    lines = ["## Controller (student) after distillation", "",
+             "| Train:Eval | split | Student train / eval (%) | Teacher train / eval (%) |", "|---|---|---|---|"]
+    for job in jobs:
+        done = out / "students" / job.name / "split_result.json"
+        res = (json.loads(done.read_text()) if done.exists() else
+               distill_split(Path(job.run_dir), job.train["split"], done.parent,
+                             DistillConfig(iterations=args.distill_iterations, seed=args.seed)))
+        pct = lambda who: f"{100 * res['train'][who]:.1f} / {100 * res['eval'][who]:.1f}"  # noqa: E731
+        lines.append(f"| {job.tags['ratio']} | {job.tags['split']} | {pct('student')} | {pct('teacher')} |")
+    lines += ["", "Object-only terminations (the student sees no hand reference); one DAgger run per split."]
+    text = "\n".join(lines)
+    write_text_atomic(out / "controller.md", text + "\n")
+    report = out / "report.md"
+    write_text_atomic(report, report.read_text() + "\n" + text + "\n")
+    return text
 
 
 def main(argv: list[str]) -> int:

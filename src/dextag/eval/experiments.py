@@ -62,6 +62,8 @@ class SplitsArgs(ExperimentArgs):
     ratios: str = "1:9,5:5,9:1"
     splits: int = 5
     seed: int = 0
+    student: bool = False  # also distil each split's teacher into a student (the paper's controller table)
+    distill_iterations: int = 6  # DAgger iterations per student (rl.distill.DistillConfig)
 
 
 def _train_dict(a: ExperimentArgs, variant: str, seed: int, split: str | None) -> dict:
