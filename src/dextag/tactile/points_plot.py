@@ -20,18 +20,14 @@ def pixel_colors(pixel: np.ndarray) -> np.ndarray:
 
 def points_in_palm_frame(points, qpos: np.ndarray | None = None) -> np.ndarray:
     """(P,3) m: the points moved by the hand's FK at `qpos (20,)` (default: all zeros), palm frame."""
+    from dextag.assets.render import tactile_points_world
     from dextag.assets.wuji_hand import build_hand
 
     model = build_hand().compile()
     data = mujoco.MjData(model)
     data.qpos[:] = 0.0 if qpos is None else qpos
     mujoco.mj_kinematics(model, data)
-    out = np.empty_like(points.pos)
-    for name in points.body_names:
-        sel = points.body == name
-        b = model.body(name).id
-        out[sel] = data.xpos[b] + points.pos[sel] @ data.xmat[b].reshape(3, 3).T
-    return out
+    return tactile_points_world(model, data, points)
 
 
 def plot_points(points, layout, path) -> None:
