@@ -20,6 +20,7 @@ from dextag.assets import xarm7_constants as X
 from dextag.assets.objects import ObjectSpec, Part, get_object
 from dextag.assets.wuji_hand import HandConfig, add_hand, tip_geom_name
 from dextag.assets.xarm7 import ArmConfig, add_arm, adapter_transform
+from dextag.assets.spec import new_spec
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_free"
@@ -115,10 +116,7 @@ def _add_environment(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
 def build_scene(object: str | ObjectSpec = "pen", cfg: SceneConfig = SceneConfig()) -> mujoco.MjSpec:
     """The scene spec: table, arm + hand, `object` (a catalogue name, a mesh path or an `ObjectSpec`)."""
     obj = object if isinstance(object, ObjectSpec) else get_object(object)
-    spec = mujoco.MjSpec()
-    spec.modelname = f"dextag_scene_{obj.name}"
-    spec.compiler.autolimits = True
-    spec.compiler.degree = False  # every angle here is in radians
+    spec = new_spec(f"dextag_scene_{obj.name}")
     _set_options(spec, cfg)
     _add_environment(spec, cfg)
     adapter = add_arm(spec, spec.worldbody, cfg.arm, pos=cfg.arm_base_pos, quat=_yaw_quat(cfg.arm_base_yaw))

@@ -29,6 +29,7 @@ import mujoco
 
 from dextag.assets import collision
 from dextag.assets import wuji_constants as C
+from dextag.assets.spec import new_spec
 
 PALM_RGBA = (0.55, 0.7, 0.8, 1.0)
 LINK_RGBA = {1: (0.6, 0.6, 0.6, 1.0), 2: (0.85, 0.75, 0.55, 1.0), 3: (0.55, 0.7, 0.8, 1.0), 4: (0.55, 0.7, 0.8, 1.0)}
@@ -136,9 +137,6 @@ def add_hand(spec: mujoco.MjSpec, parent, cfg: HandConfig = HandConfig(), pos=(0
 
 def build_hand(cfg: HandConfig = HandConfig()) -> mujoco.MjSpec:
     """The hand alone, palm `right_palm_link` fixed at the world origin (the description's base frame)."""
-    spec = mujoco.MjSpec()
-    spec.modelname = "wuji_hand_right"
-    spec.compiler.autolimits = True
-    spec.compiler.degree = False  # every angle here is in radians
+    spec = new_spec("wuji_hand_right")
     add_hand(spec, spec.worldbody, cfg)
     return spec

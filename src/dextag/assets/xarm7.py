@@ -18,6 +18,7 @@ import mujoco
 
 from dextag.assets import collision
 from dextag.assets import xarm7_constants as C
+from dextag.assets.spec import new_spec
 
 ARM_RGBA = (0.92, 0.92, 0.92, 1.0)
 ADAPTER_BODY = "hand_adapter"
@@ -92,9 +93,6 @@ def _set_inertial(body, inertial) -> None:
 
 def build_arm(cfg: ArmConfig = ArmConfig()) -> mujoco.MjSpec:
     """The arm alone, `link_base` at the world origin (FK checks, robot-facts §2.5)."""
-    spec = mujoco.MjSpec()
-    spec.modelname = "xarm7"
-    spec.compiler.autolimits = True
-    spec.compiler.degree = False  # every angle here is in radians
+    spec = new_spec("xarm7")
     add_arm(spec, spec.worldbody, cfg)
     return spec

@@ -47,8 +47,7 @@ def build_human_spec(params: HumanHandParams) -> mujoco.MjSpec:
     """B's WUJI hand spec, scaled and re-skinned for `params` (palm fixed at the origin, no free joint)."""
     from dextag.assets.wuji_hand import build_hand
 
-    spec = build_hand()
-    spec.compiler.degree = False  # B's joint ranges are radians
+    spec = build_hand()  # radians, like every dextag spec
     spec.modelname = "human_hand"
     seg = np.asarray(params.segment_scale)
     for body in spec.bodies:
