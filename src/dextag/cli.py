@@ -5,10 +5,10 @@ Only this module catches `DextagError`: it prints one line per problem and exits
 
 from __future__ import annotations
 
-import importlib
 import sys
 
 from dextag.errors import DextagError
+from dextag.utils.lazy import import_command
 
 # command -> (module, help). Modules are imported lazily so `dextag --help` is instant.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -49,12 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     # argparse/tyro take their usage line from argv[0]: make it read `dextag <command>`.
     sys.argv = [f"dextag {name}", *rest]
     try:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as err:
-            if err.name and module_name.startswith(err.name):
-                raise DextagError(f"command {name!r} is not available in this install ({module_name} missing)") from None
-            raise
+        module = import_command(module_name, f"command {name!r}")
         code = module.main(rest)
     except DextagError as err:
         for line in str(err).splitlines() or [type(err).__name__]:

@@ -48,7 +48,7 @@ def test_dextag_error_is_one_line_through_cli(monkeypatch, capsys):
 
     mod = types.SimpleNamespace(main=lambda argv: (_ for _ in ()).throw(DextagError("f.h5:demo0/t: expected increasing, found 3 > 2")))
     monkeypatch.setitem(cli.COMMANDS, "fake", ("fake_mod", ""))
-    monkeypatch.setattr(cli.importlib, "import_module", lambda name: mod)
+    monkeypatch.setattr(cli, "import_command", lambda name, label: mod)
     assert cli.main(["fake"]) == 2
     assert capsys.readouterr().err.strip() == "error: f.h5:demo0/t: expected increasing, found 3 > 2"
 

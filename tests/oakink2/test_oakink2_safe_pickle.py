@@ -93,16 +93,9 @@ def test_import_command_on_a_hostile_annotation_exits_2_and_runs_nothing(tmp_pat
     code = dextag_main(["data", "import", "--format", "oakink2", "--root", str(root), "--out", str(out),
                         "--objects", "builtin"])
     err = capsys.readouterr().err
-    if "not available yet" in err:  # the data CLI's import router has not landed: call the entry point
-        from dextag.data.importers.oakink2 import import_main
-        from dextag.errors import DextagError as E
-
-        with pytest.raises(E, match="refused to unpickle global"):
-            import_main(["--root", str(root), "--out", str(out), "--objects", "builtin"])
-    else:
-        assert code == 2
-        assert "refused to unpickle global" in err and "Traceback" not in err
-        assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
+    assert code == 2
+    assert "refused to unpickle global" in err and "Traceback" not in err
+    assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
     assert not marker.exists()
     assert not out.exists()
 

@@ -8,10 +8,10 @@ Other packages plug in by adding one row to `SUBCOMMANDS`; their modules are imp
 
 from __future__ import annotations
 
-import importlib
 import sys
 
 from dextag.errors import DextagError
+from dextag.utils.lazy import import_command
 
 # sub -> (module, function, help)
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
@@ -44,12 +44,7 @@ def main(argv: list[str]) -> int:
     if name not in SUBCOMMANDS:
         raise DextagError(f"dextag data: expected a subcommand in {', '.join(SUBCOMMANDS)}, found {name!r}")
     module_name, func_name, _ = SUBCOMMANDS[name]
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as err:
-        if err.name and module_name.startswith(err.name):
-            raise DextagError(f"dextag data {name}: module {module_name} is not available yet") from None
-        raise
+    module = import_command(module_name, f"dextag data {name}")
     return int(getattr(module, func_name)(rest) or 0)
 
 
