@@ -54,7 +54,7 @@ class Stage:
     name: str
     title: str
     argv: list[str]
-    outputs: list[str]  # paths (relative to out) that must exist after the stage
+    outputs: list[str]  # paths (as the command sees them) that must exist after the stage
 
 
 def stages(cfg: DemoConfig) -> list[Stage]:
@@ -67,16 +67,16 @@ def stages(cfg: DemoConfig) -> list[Stage]:
                "--seed", s(cfg.seed), "--out", s(data)], [s(data)]),
         Stage("validate", "schema validation", ["data", "validate", s(data)], []),
         Stage("inspect", "dataset table", ["data", "inspect", s(data), "--out", s(o / "inspect.md")],
-              ["inspect.md"]),
+              [s(o / "inspect.md")]),
         Stage("plots", "tactile strips and trajectories",
-              ["data", "plot", s(data), "--demo", "0", "--out", s(o / "plots")], ["plots"]),
+              ["data", "plot", s(data), "--demo", "0", "--out", s(o / "plots")], [s(o / "plots")]),
         Stage("layout", "glove layout picture", ["data", "plot-layout", "--out", s(o / "glove_layout.png")],
-              ["glove_layout.png"]),
-        Stage("qa", "dataset QA report", ["data", "qa", s(data), "--out", s(o / "qa")], ["qa"]),
+              [s(o / "glove_layout.png")]),
+        Stage("qa", "dataset QA report", ["data", "qa", s(data), "--out", s(o / "qa")], [s(o / "qa")]),
         Stage("retarget", "kinematic retargeting → 27-D references", ["retarget", s(data), "--out", s(refs)],
               [s(refs)]),
         Stage("scene", "scene picture with tactile points",
-              ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], ["scene.png"]),
+              ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], [s(o / "scene.png")]),
         Stage("train", "tactile-guided teacher (PPO)",
               ["train", "--task", cfg.train_task, "--refs", s(refs), "--budget", cfg.train_budget,
                "--action-mode", cfg.action_mode, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
@@ -134,7 +134,8 @@ def run_stages(all_stages: list[Stage], out: Path, skip=(), redo=()) -> dict:
             continue
         with console.status(f"{prefix} {stage.title} …"):
             code, seconds = _run_stage(stage, out / "logs" / f"{stage.name}.log")
-        ok = code == 0
+        missing = [p for p in stage.outputs if not Path(p).exists()] if code == 0 else []
+        ok = code == 0 and not missing
         state[stage.name] = {"status": "done" if ok else "failed", "seconds": round(seconds, 2),
                              "command": "dextag " + " ".join(stage.argv)}
         write_text_atomic(state_path, json.dumps(state, indent=2))
@@ -143,7 +144,8 @@ def run_stages(all_stages: list[Stage], out: Path, skip=(), redo=()) -> dict:
             console.print(f"{prefix} [red]failed[/] after {seconds:.1f} s (log: {out}/logs/{stage.name}.log)")
             for line in tail:
                 console.print(f"    {line}")
-            raise DextagError(f"stage {stage.name!r} failed (exit {code}); see {out}/logs/{stage.name}.log")
+            why = f"missing output(s) {missing}" if missing else f"exit {code}"
+            raise DextagError(f"stage {stage.name!r} failed ({why}); see {out}/logs/{stage.name}.log")
         console.print(f"{prefix} [green]ok[/] {seconds:6.1f} s  {stage.title}")
     return state
 

@@ -78,3 +78,10 @@ def test_reproduce_rejects_unknown_budget():
 
     with pytest.raises(DextagError, match="--budget"):
         reproduce.main(["--budget", "huge"])
+
+
+def test_stage_that_exits_0_without_its_output_fails(tmp_path):
+    stage = pipeline.Stage("help", "prints usage", ["--help"], [str(tmp_path / "never-written.h5")])
+    with pytest.raises(DextagError, match="missing output"):
+        pipeline.run_stages([stage], tmp_path)
+    assert json.loads((tmp_path / "stages.json").read_text())["help"]["status"] == "failed"
