@@ -45,3 +45,27 @@ def test_retarget_clean_demo(clean_pair):
 def test_retarget_cli_bad_input(tmp_path, capsys):
     assert dextag(["retarget", str(tmp_path / "none.h5"), "--out", str(tmp_path / "o.h5")]) == 2
     assert "expected a dataset file" in capsys.readouterr().err
+
+
+def test_arm_tracking_recovers_a_reachable_path_from_a_far_start():
+    """Palm targets from FK of a smooth joint path that starts far from home (another IK branch): every frame
+    is reached, the path stays continuous, and two demos of different length batch together."""
+    import torch
+
+    from dextag.geometry import mat_to_quat
+    from dextag.retarget.kinematics import XARM_HOME
+    from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch
+
+    _, arm = default_chains()
+    cfg = RetargetConfig()
+    t = torch.linspace(0, 1, 90, dtype=torch.float64)[:, None]
+    home = torch.tensor(XARM_HOME, dtype=torch.float64)
+    start = home + torch.tensor([0.6, 0.4, -0.8, 0.5, 1.0, -0.3, 0.9], dtype=torch.float64)
+    paths = [start + 0.4 * torch.sin(2 * torch.pi * t) * torch.tensor([1, 0.5, 0, 0.5, 0, 0.5, 1.0]), home + 0.3 * t[:60]]
+    poses = [arm.fk(q)[:2] for q in paths]
+    out = retarget_arm_batch([p.numpy() for p, _ in poses], [mat_to_quat(r).numpy() for _, r in poses], arm, cfg)
+    for (q, pe, re, bad), path in zip(out, paths):
+        assert q.shape == (len(path), 7)
+        assert not bad.any()
+        assert float(pe.max()) < cfg.arm_ik.reach_pos_tol and float(re.max()) < cfg.arm_ik.reach_rot_tol
+        assert float((q[1:] - q[:-1]).abs().max()) <= cfg.max_joint_jump + 1e-9

@@ -66,7 +66,7 @@ class ArmIKConfig:
     reach_rot_tol: float = 0.1  # rad
 
 
-def _rot_error(target: Tensor, current: Tensor) -> Tensor:
+def rot_error(target: Tensor, current: Tensor) -> Tensor:
     """Axis-angle vector (N,3) of target * current^T (world frame), small-angle safe."""
     r = target @ current.transpose(-1, -2)
     v = torch.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
@@ -87,10 +87,10 @@ def solve_arm(chain: ArmChain, pos: Tensor, rot: Tensor, q_init: Tensor, q_ref: 
         p, r, origins, axes = chain.fk(q)
         jp = torch.cross(axes, p[:, None] - origins, dim=-1)  # (N,7,3)
         j = torch.cat([jp, axes], -1).transpose(1, 2) * w[:, None]  # (N,6,7)
-        e = torch.cat([pos - p, _rot_error(rot, r)], -1) * w
+        e = torch.cat([pos - p, rot_error(rot, r)], -1) * w
         h = j.transpose(1, 2) @ j + (cfg.damping + cfg.reg) * eye
         g = j.transpose(1, 2) @ e[..., None] - cfg.reg * (q - q_ref)[..., None]
         step = torch.linalg.solve(h, g).squeeze(-1).clamp(-0.5, 0.5)
         q = torch.minimum(torch.maximum(q + step, chain.lower), chain.upper)
     p, r, _, _ = chain.fk(q)
-    return q, (p - pos).norm(dim=-1), _rot_error(rot, r).norm(dim=-1)
+    return q, (p - pos).norm(dim=-1), rot_error(rot, r).norm(dim=-1)

@@ -12,6 +12,7 @@ fingertip point a fixed offset in link4 (robot-facts 1.9). Arm: 7 joints about c
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -190,19 +191,25 @@ class ArmChain:
         return cls(t([o[0] for o in _XARM_ORIGINS]), t([_rpy_quat(*o[1]) for o in _XARM_ORIGINS]), t(XARM_LOWER),
                    t(XARM_UPPER), t(base_pos), t(base_quat), t(mount_pos), t(mount_quat))
 
+    @cached_property
+    def _const_rot(self) -> tuple[Tensor, Tensor, Tensor]:
+        """Base, per-joint origin and mount rotations: constant, so converted once (FK is the IK's hot loop)."""
+        return quat_to_mat(self.base_quat), quat_to_mat(self.joint_quat), quat_to_mat(self.mount_quat)
+
     def fk(self, q: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """q (N,7) -> palm pos (N,3), palm rot (N,3,3), joint origins (N,7,3), joint axes (N,7,3), world frame."""
         n = q.shape[0]
-        rot = quat_to_mat(self.base_quat).expand(n, 3, 3)
+        base_rot, origin_rot, mount_rot = self._const_rot
+        joint_rot = _axis_rot(2, q)  # (N,7,3,3), one call for all joints
+        rot = base_rot.expand(n, 3, 3)
         pos = self.base_pos.expand(n, 3)
-        origin_rot = quat_to_mat(self.joint_quat)
         origins, axes = [], []
         for k in range(7):
-            pos = pos + (rot @ self.joint_pos[k]).reshape(n, 3)
+            pos = pos + rot @ self.joint_pos[k]
             rot = rot @ origin_rot[k]
             origins.append(pos)
             axes.append(rot[..., :, 2])
-            rot = rot @ _axis_rot(2, q[:, k])
-        palm_pos = pos + (rot @ self.mount_pos).reshape(n, 3)
-        palm_rot = rot @ quat_to_mat(self.mount_quat)
+            rot = rot @ joint_rot[:, k]
+        palm_pos = pos + rot @ self.mount_pos
+        palm_rot = rot @ mount_rot
         return palm_pos, palm_rot, torch.stack(origins, 1), torch.stack(axes, 1)

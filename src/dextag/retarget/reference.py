@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from dextag.geometry import quat_to_mat
-from dextag.retarget.ik import ArmIKConfig, HandIKConfig, solve_arm, solve_hand
+from dextag.retarget.ik import ArmIKConfig, HandIKConfig, rot_error, solve_arm, solve_hand
 from dextag.retarget.kinematics import XARM_HOME, ArmChain, HandChain
 
 Tensor = torch.Tensor
@@ -32,8 +32,13 @@ class RetargetConfig:
     hand_smooth_reg: float = 2e-5  # pass-2 pull toward the moving average, m^2/rad^2
     arm_ik: ArmIKConfig = field(default_factory=ArmIKConfig)
     smooth_window: int = 5  # frames of the moving average
-    arm_chunk: int = 32  # frames solved together, warm-started from the previous chunk
-    max_joint_jump: float = 0.3  # rad per frame: larger steps are re-solved from the previous frame
+    arm_seeds: int = 16  # IK branches tried from frame 0 (home + random postures); the best one is kept
+    arm_track_iters: int = 4  # solver iterations per frame while tracking, warm-started from the last frame
+    arm_track_reg: float = 1e-3  # pull toward the previous frame's joints while tracking (continuity)
+    arm_posture_pull: float = 0.02  # per frame, fraction of the way back to the start posture (null space)
+    arm_smooth_max: float = 0.05  # rad: the smoothing pass may move a joint this far
+    arm_batch: int = 16  # demos whose arms are solved together
+    max_joint_jump: float = 0.3  # rad per frame: tracking steps are clamped to it, smoothing may not exceed it
     scale_fingertips: bool = True  # map the human hand size onto the robot's
     scale_range: tuple[float, float] = (0.7, 1.1)
     dtype: str = "float32"  # hand IK precision (float32: ~2x faster, residuals unchanged at 0.01 mm)
@@ -102,52 +107,100 @@ def retarget_hand(fingertip_pos: np.ndarray, chain: HandChain, cfg: RetargetConf
     return q2, res, targets, scale
 
 
+def _arm_seeds(arm: ArmChain, n: int, seed: int = 0) -> Tensor:
+    """(n,7) IK start postures: home first, then random draws inside the middle of the joint ranges
+    (the +-2 pi wrist/forearm rolls limited to +-pi: the other turns are the same postures)."""
+    g = torch.Generator().manual_seed(seed)
+    lo, hi = arm.lower.clamp(min=-np.pi), arm.upper.clamp(max=np.pi)
+    rand = lo + (hi - lo) * (0.15 + 0.7 * torch.rand(n - 1, 7, generator=g, dtype=F64))
+    return torch.cat([torch.tensor(XARM_HOME, dtype=F64)[None], rand])
+
+
+def _pad_time(x: list[Tensor]) -> Tensor:
+    """Sequences (T_i,…) -> (B,T_max,…), each padded by repeating its last frame."""
+    t_max = max(len(v) for v in x)
+    return torch.stack([torch.cat([v, v[-1:].expand(t_max - len(v), *v.shape[1:])]) for v in x])
+
+
+def _unreachable(pe: Tensor, re: Tensor, cfg: ArmIKConfig) -> Tensor:
+    return (pe > cfg.reach_pos_tol) | (re > cfg.reach_rot_tol)
+
+
+def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray], arm: ArmChain,
+                       cfg: RetargetConfig) -> list[tuple[Tensor, Tensor, Tensor, Tensor]]:
+    """Palm at the wrist pose for several demos at once: per demo q (T,7), pos err (T,), rot err (T,),
+    unreachable (T,) bool.
+
+    1. frame 0 is solved from `arm_seeds` start postures (the redundant 7-DoF arm has many IK branches);
+    2. every branch is tracked through time, frame t warm-started from and pulled toward frame t-1 (one
+       branch, continuous), all demos x branches in one batch, so the sequential loop costs T small solves;
+    3. per demo the branch with the fewest unreachable frames wins (ties: least joint travel);
+    4. a smoothing pass toward the moving average, kept on frames it moves by <= `arm_smooth_max`;
+    Frames left unreachable are reported, not patched from another branch (that would be a jump).
+    """
+    lengths = [len(p) for p in wrist_pos]
+    pos = _pad_time([torch.as_tensor(p, dtype=F64) for p in wrist_pos])  # (B,T,3)
+    rot = quat_to_mat(_pad_time([torch.as_tensor(q, dtype=F64) for q in wrist_quat]))  # (B,T,3,3)
+    n_demo, t_max = pos.shape[:2]
+    seeds = _arm_seeds(arm, cfg.arm_seeds)
+    n_seed = len(seeds)
+    # 1. start postures: (B*S) solves of frame 0, converged
+    p0 = pos[:, 0].repeat_interleave(n_seed, 0)
+    r0 = rot[:, 0].repeat_interleave(n_seed, 0)
+    start = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": 2 * cfg.arm_ik.iters})
+    q, _, _ = solve_arm(arm, p0, r0, seeds.repeat(n_demo, 1), cfg=start)
+    # 2. track every branch through time
+    track = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": cfg.arm_track_iters, "reg": cfg.arm_track_reg})
+    qs = torch.empty(n_demo * n_seed, t_max, 7, dtype=F64)
+    q_start = q.clone()
+    for t in range(t_max):
+        # null-space pull back toward the branch's start posture keeps the arm away from the limits it drifts into
+        q_ref = q + cfg.arm_posture_pull * (q_start - q)
+        q_new, _, _ = solve_arm(arm, pos[:, t].repeat_interleave(n_seed, 0), rot[:, t].repeat_interleave(n_seed, 0),
+                                q, q_ref=q_ref, cfg=track)
+        q = q + (q_new - q).clamp(-cfg.max_joint_jump, cfg.max_joint_jump)  # continuous even where unreachable
+        qs[:, t] = q
+    qs = qs.reshape(n_demo, n_seed, t_max, 7)
+    pp, rr, _, _ = arm.fk(qs.reshape(-1, 7))
+    pe = (pp.reshape(n_demo, n_seed, t_max, 3) - pos[:, None]).norm(dim=-1)
+    re = rot_error(rot[:, None].expand(-1, n_seed, -1, -1, -1).reshape(-1, 3, 3), rr).norm(dim=-1)
+    re = re.reshape(n_demo, n_seed, t_max)
+    valid = torch.arange(t_max)[None, :] < torch.tensor(lengths)[:, None]  # (B,T)
+    n_bad = (_unreachable(pe, re, cfg.arm_ik) & valid[:, None]).sum(-1).double()
+    travel = ((qs[:, :, 1:] - qs[:, :, :-1]).abs().sum(-1) * valid[:, None, 1:]).sum(-1)
+    best = (n_bad + travel / (1.0 + travel.max())).argmin(1)  # fewest unreachable frames, then least travel
+    out = []
+    smooth = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": max(cfg.arm_ik.iters // 3, 5)})
+    for i, n in enumerate(lengths):
+        q1 = qs[i, best[i], :n]
+        q2, pe2, re2 = solve_arm(arm, pos[i, :n], rot[i, :n], q1, q_ref=moving_average(q1, cfg.smooth_window),
+                                 cfg=smooth)
+        moved = (q2 - q1).abs().amax(1) > cfg.arm_smooth_max  # smoothing only nudges: never a new branch or jump
+        q2[moved] = q1[moved]
+        pe2[moved], re2[moved] = pe[i, best[i], :n][moved], re[i, best[i], :n][moved]
+        bad = _unreachable(pe2, re2, cfg.arm_ik)
+        out.append((q2, pe2, re2, bad))
+    return out
+
+
 def retarget_arm(wrist_pos: np.ndarray, wrist_quat: np.ndarray, arm: ArmChain, cfg: RetargetConfig):
-    """Palm at the wrist pose: q (T,7), pos err (T,), rot err (T,), unreachable (T,) bool."""
-    pos = torch.as_tensor(wrist_pos, dtype=F64)
-    rot = quat_to_mat(torch.as_tensor(wrist_quat, dtype=F64))
-    # warm start along time: chunk k starts from the last solution of chunk k-1 (one IK branch, continuous)
-    q1 = torch.zeros(len(pos), 7, dtype=F64)
-    seed = torch.tensor(XARM_HOME, dtype=F64)[None]
-    step = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": max(cfg.arm_ik.iters // 3, 6)})
-    for k, a in enumerate(range(0, len(pos), cfg.arm_chunk)):
-        b = min(a + cfg.arm_chunk, len(pos))
-        init = seed.expand(b - a, 7).clone()
-        q1[a:b], _, _ = solve_arm(arm, pos[a:b], rot[a:b], init, q_ref=init, cfg=cfg.arm_ik if k == 0 else step)
-        seed = q1[b - 1:b]
-    smooth = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": max(cfg.arm_ik.iters // 2, 5)})
-    q2, pe, re = solve_arm(arm, pos, rot, q1, q_ref=moving_average(q1, cfg.smooth_window), cfg=smooth)
-    bad = (pe > cfg.arm_ik.reach_pos_tol) | (re > cfg.arm_ik.reach_rot_tol)
-    more = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": 2 * cfg.arm_ik.iters})
-    for _ in range(3):  # continuation: a failed frame restarts from its nearest solved neighbour
-        if not bad.any() or bad.all():
-            break
-        good = (~bad).nonzero().squeeze(1)
-        idx = bad.nonzero().squeeze(1)
-        near = good[(good[None, :] - idx[:, None]).abs().argmin(1)]
-        qn, pn, rn = solve_arm(arm, pos[idx], rot[idx], q2[near], q_ref=q2[near], cfg=more)
-        fixed = (pn <= cfg.arm_ik.reach_pos_tol) & (rn <= cfg.arm_ik.reach_rot_tol)
-        q2[idx[fixed]], pe[idx[fixed]], re[idx[fixed]] = qn[fixed], pn[fixed], rn[fixed]
-        bad = (pe > cfg.arm_ik.reach_pos_tol) | (re > cfg.arm_ik.reach_rot_tol)
-    # continuity repair: a frame that jumps from its predecessor is re-solved from it (sequentially)
-    one = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": 20})
-    for k in range(1, len(q2)):
-        if float((q2[k] - q2[k - 1]).abs().max()) <= cfg.max_joint_jump:
-            continue
-        qk, pk, rk = solve_arm(arm, pos[k:k + 1], rot[k:k + 1], q2[k - 1:k].clone(), q_ref=q2[k - 1:k], cfg=one)
-        ok_before = bool(pe[k] <= cfg.arm_ik.reach_pos_tol and re[k] <= cfg.arm_ik.reach_rot_tol)
-        ok_after = bool(pk[0] <= cfg.arm_ik.reach_pos_tol and rk[0] <= cfg.arm_ik.reach_rot_tol)
-        if ok_after or not ok_before:
-            q2[k], pe[k], re[k] = qk[0], pk[0], rk[0]
-    bad = (pe > cfg.arm_ik.reach_pos_tol) | (re > cfg.arm_ik.reach_rot_tol)
-    return q2, pe, re, bad
+    """Palm at the wrist pose of one demo: q (T,7), pos err (T,), rot err (T,), unreachable (T,) bool."""
+    return retarget_arm_batch([wrist_pos], [wrist_quat], arm, cfg)[0]
+
+
+def retarget_demos(demos, hand: HandChain, arm: ArmChain, cfg: RetargetConfig = RetargetConfig()) -> list[Retargeted]:
+    """Several demos: hands one by one, arms in one batch (see `retarget_arm_batch`)."""
+    arms = retarget_arm_batch([d.wrist_pos for d in demos], [d.wrist_quat for d in demos], arm, cfg)
+    out = []
+    for demo, (qa, pe, re, bad) in zip(demos, arms):
+        q, res, targets, scale = retarget_hand(demo.fingertip_pos, hand, cfg)
+        out.append(Retargeted(q.double().numpy(), qa.numpy(), res.double().numpy(), targets.double().numpy(), scale,
+                              pe.numpy(), re.numpy(), bad.numpy()))
+    return out
 
 
 def retarget_demo(demo, hand: HandChain, arm: ArmChain, cfg: RetargetConfig = RetargetConfig()) -> Retargeted:
-    q, res, targets, scale = retarget_hand(demo.fingertip_pos, hand, cfg)
-    qa, pe, re, bad = retarget_arm(demo.wrist_pos, demo.wrist_quat, arm, cfg)
-    return Retargeted(q.double().numpy(), qa.numpy(), res.double().numpy(), targets.double().numpy(), scale,
-                      pe.numpy(), re.numpy(), bad.numpy())
+    return retarget_demos([demo], hand, arm, cfg)[0]
 
 
 def retarget_dataset(path_in, path_out, cfg: RetargetConfig = RetargetConfig(), progress: bool = True) -> dict:
@@ -159,21 +212,26 @@ def retarget_dataset(path_in, path_out, cfg: RetargetConfig = RetargetConfig(), 
     hand, arm = default_chains()
     demos, summary = [], {"demos": {}}
     ids = ds.demo_ids
+    bar = None
     if progress:
         from tqdm import tqdm
 
-        ids = tqdm(ids, desc="retarget", unit="demo")
-    for demo_id in ids:
-        demo = ds.load(demo_id)
-        r = retarget_demo(demo, hand, arm, cfg)
-        demo.hand_qpos, demo.arm_qpos = r.hand_qpos, r.arm_qpos
-        demo.extras.update(r.extras())
-        demos.append(demo)
-        summary["demos"][demo_id] = {
-            "frames": int(len(r.arm_qpos)), "scale": round(r.scale, 4),
-            "tip_residual_mean_mm": round(float(r.tip_residual.mean() * 1000), 2),
-            "unreachable_frames": int(r.unreachable.sum()),
-            "palm_pos_error_max_mm": round(float(r.palm_pos_error.max() * 1000), 2)}
+        bar = tqdm(total=len(ids), desc="retarget", unit="demo")
+    for a in range(0, len(ids), cfg.arm_batch):
+        group = [ds.load(i) for i in ids[a:a + cfg.arm_batch]]
+        for demo, r in zip(group, retarget_demos(group, hand, arm, cfg)):
+            demo.hand_qpos, demo.arm_qpos = r.hand_qpos, r.arm_qpos
+            demo.extras.update(r.extras())
+            demos.append(demo)
+            summary["demos"][demo.demo_id] = {
+                "frames": int(len(r.arm_qpos)), "scale": round(r.scale, 4),
+                "tip_residual_mean_mm": round(float(r.tip_residual.mean() * 1000), 2),
+                "unreachable_frames": int(r.unreachable.sum()),
+                "palm_pos_error_max_mm": round(float(r.palm_pos_error.max() * 1000), 2)}
+        if bar is not None:
+            bar.update(len(group))
+    if bar is not None:
+        bar.close()
     write_dataset(path_out, demos, background=ds.background, catalogue=ds.catalogue,
                   calibration={k: v for k, v in ds.calibration.items()})
     summary["unreachable_frames"] = int(sum(d["unreachable_frames"] for d in summary["demos"].values()))
