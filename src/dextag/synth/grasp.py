@@ -46,6 +46,7 @@ class GraspTemplate:
     handle_s: float = 0.0  # grasp centre along the handle, fraction of its half length (-1..1)
     squeeze: float = 0.0015  # m, pad centre this much closer than pad_radius to the surface
     up_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to the contact directions (palm frame)
+    oppose_thumb: bool = False  # thumb contact mirrored opposite the other contacting fingers (force closure)
 
 
 @dataclass
@@ -226,6 +227,22 @@ def _rot_between(a: Tensor, b: Tensor) -> Tensor:
     return quat_to_mat(axis_angle_to_quat(v / s * torch.atan2(s, c)))
 
 
+def _oppose_thumb(u: Tensor, along: Tensor, axis: Tensor, others: list[int]) -> tuple[Tensor, Tensor]:
+    """Thumb contact direction (n,5,3) = the other fingers' mean direction mirrored through the plane of the
+    handle axis and palm -x (world up for a palm-down grasp), at their mean position along the axis: the thumb
+    squeezes against them at the same height, the two contact normals at most their elevation off antipodal."""
+    up = torch.tensor([-1.0, 0.0, 0.0], dtype=u.dtype).expand_as(axis)
+    up = up - (up * axis).sum(-1, keepdim=True) * axis
+    up = up / up.norm(dim=-1, keepdim=True).clamp_min(1e-9)  # (n,3)
+    m = u[:, others].mean(1)
+    m = m / m.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    v = (m * up).sum(-1, keepdim=True) * up
+    u, along = u.clone(), along.clone()
+    u[:, 0] = v - (m - v)
+    along[:, 0] = along[:, others].mean(1)
+    return u, along
+
+
 def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, template: GraspTemplate,
                      obj_rot_palm: Tensor, rng: np.random.Generator, n_candidates: int = 16,
                      max_penetration: float = 0.0025, refine_rounds: int = 3) -> Grasp:
@@ -263,6 +280,9 @@ def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, templ
     perp = perp / perp.norm(dim=-1, keepdim=True).clamp_min(1e-9) + torch.tensor(template.up_bias, dtype=torch.float64)
     perp = perp - (perp * axis_palm[:, None]).sum(-1, keepdim=True) * axis_palm[:, None]
     u = perp / perp.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    others = [f for f in contact if f != 0]
+    if template.oppose_thumb and 0 in contact and others:
+        u, along = _oppose_thumb(u, along, axis_palm, others)
     guess = centers[:, None] + along * axis_palm[:, None] + (obj.handle_radius + hand.pad_radius) * u
     guess_obj = ((guess - obj_pos[:, None]) @ rots)  # to the object frame
     target_obj = _project_to_offset(obj, guess_obj, hand.pad_radius - template.squeeze)

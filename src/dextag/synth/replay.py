@@ -22,15 +22,25 @@ from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_slerp
 from dextag.synth.human_hand import PALM_BODY, HumanHandParams, build_human_spec
 
 
+PALM_TARGET = "palm_target"
+
+
 @dataclass(frozen=True)
 class ReplayConfig:
     timestep: float = 0.002
     finger_kp: float = 8.0  # N m / rad (human-strength servo)
     finger_kv: float = 0.25
     finger_force: float = 2.5  # N m
-    friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # skin
+    friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # skin: sliding, torsional (m), rolling (m)
+    condim: int = 4  # 6: the pad's contact patch also resists rolling
     min_frame_share: float = 0.8  # of frames within the limits for a demo to pass
     squeeze: float = 0.12  # rad: held fingers are commanded this far past the recorded angles, into the object
+    squeeze_ramp: float = 0.15  # s: a finger's squeeze builds up over this time once its pad touches the object
+    palm_solref: tuple[float, float] = (0.004, 1.0)  # weld of the palm to its mocap target (the recorded wrist)
+    noslip_iterations: int = 10  # MuJoCo's post-solver that removes the soft-friction creep (grasps slip without)
+    contact_solref: tuple[float, float] = (0.004, 1.0)  # hand-object: stiff enough for a 15 g pen (see below)
+    contact_solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    squeeze_normal: float = 0.5  # weight of the pad's inward normal vs the direction to the other held pads
 
 
 @dataclass
@@ -58,12 +68,21 @@ def build_replay_model(params: HumanHandParams, object_name: str, cfg: ReplayCon
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
+    spec.option.noslip_iterations = cfg.noslip_iterations
+    # the palm is a free body welded to a mocap target: a mocap body itself has no velocity in MuJoCo, so the
+    # contacts of a mocap-carried hand see motionless fingers and friction cannot carry the object along
     palm = spec.body(PALM_BODY)
-    palm.mocap = True
+    palm.add_freejoint(name="palm_free")
+    spec.worldbody.add_body(name=PALM_TARGET, mocap=True)
+    weld = spec.add_equality(name="palm_weld", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                             name1=PALM_TARGET, name2=PALM_BODY, solref=cfg.palm_solref)
+    weld.data = np.array([0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0], dtype=np.float64)[: len(weld.data)]
     for g in spec.geoms:
         if g.contype or g.conaffinity:
             g.friction = cfg.friction
+            g.condim = cfg.condim
             g.conaffinity = collision.TABLE | collision.OBJECT  # soft human fingers may press on each other
+            g.solref, g.solimp = cfg.contact_solref, cfg.contact_solimp
     for act in spec.actuators:
         act.set_to_position(kp=cfg.finger_kp, kv=cfg.finger_kv)
         act.forcerange = (-cfg.finger_force, cfg.finger_force)
@@ -72,7 +91,8 @@ def build_replay_model(params: HumanHandParams, object_name: str, cfg: ReplayCon
     floor = spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(1, 1, 0.01),
                                     friction=(0.8, 0.005, 0.0001))
     collision.set_group(floor, "table")
-    add_object(spec, get_object(object_name), (0.0, 0.0, 0.1), (1.0, 0.0, 0.0, 0.0))
+    add_object(spec, get_object(object_name), (0.0, 0.0, 0.1), (1.0, 0.0, 0.0, 0.0), solref=cfg.contact_solref,
+               solimp=cfg.contact_solimp)
     return spec.compile()
 
 
@@ -90,7 +110,10 @@ def rotation_error_deg(q_sim: np.ndarray, q_ref: np.ndarray, symmetry_axis) -> n
 def squeeze_offsets(demo, params: HumanHandParams, cfg: ReplayConfig) -> np.ndarray:
     """(T,20) joint offsets that press each held finger's pad into the object (grip effort, not motion).
 
-    For finger f held at frame t: delta_f = squeeze * unit(J_f^T (-n)), n the object's outward normal at the pad.
+    For finger f held at frame t: delta_f = w_f(t) squeeze unit(J_f^T d_f), d_f = unit(c - p_f) + squeeze_normal (-n_f),
+    c the centroid of the held pads p (the fingers close on each other, internal force), n the object's outward
+    normal at the pad; w_f ramps from 0 to 1 over `squeeze_ramp` s after the recorded pad touches the object (a
+    finger that arrives first does not shove the object away before the others close).
     """
     from dextag.assets.objects import get_object
     from dextag.geometry import quat_to_mat
@@ -112,9 +135,23 @@ def squeeze_offsets(demo, params: HumanHandParams, cfg: ReplayConfig) -> np.ndar
     jac = hand.pad_chain.tip_jacobian(fk)  # (T,5,3,4)
     _, nrm = _sdf_and_normal(obj, (fk.tip_pos - rel_p[:, None]) @ rel_r)
     n_palm = nrm @ rel_r.transpose(1, 2)  # (T,5,3)
-    d = (jac.transpose(-1, -2) @ (-n_palm)[..., None]).squeeze(-1)  # (T,5,4)
+    h = torch.as_tensor(held, dtype=torch.float64)
+    centre = (fk.tip_pos * h[..., None]).sum(1) / h.sum(1, keepdim=True).clamp_min(1.0)  # (T,3)
+    to_c = centre[:, None] - fk.tip_pos
+    to_c = to_c / to_c.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    push = to_c + cfg.squeeze_normal * (-n_palm)
+    d = (jac.transpose(-1, -2) @ push[..., None]).squeeze(-1)  # (T,5,4)
     d = d / d.norm(dim=-1, keepdim=True).clamp_min(1e-9) * cfg.squeeze
-    return (d * torch.as_tensor(held)[..., None]).reshape(len(q), 20).numpy()
+    return (d * torch.as_tensor(_ramp(held & np.asarray(ex["true_contact"]).astype(bool), cfg.squeeze_ramp * demo.fps))[..., None]).reshape(len(q), 20).numpy()
+
+
+def _ramp(on: np.ndarray, frames: float) -> np.ndarray:
+    """(T,5) bool -> weights that rise linearly over `frames` frames after each switch-on, 0 when off."""
+    w = np.zeros(on.shape)
+    step = 1.0 / max(frames, 1.0)
+    for t in range(len(on)):
+        w[t] = np.where(on[t], np.minimum((w[t - 1] if t else 0.0) + step, 1.0), 0.0)
+    return w
 
 
 def replay(demo, cfg: ReplayConfig = ReplayConfig()) -> ReplayResult:
@@ -138,7 +175,10 @@ def replay(demo, cfg: ReplayConfig = ReplayConfig()) -> ReplayResult:
     op, oq = np.asarray(ex["true_object_pos"]), np.asarray(ex["true_object_quat"])
     oq = oq / np.linalg.norm(oq, axis=1, keepdims=True)
     jadr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")]
-    data.qpos[:20] = q[0]
+    hadr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "palm_free")]
+    fadr = model.jnt_qposadr[model.actuator_trnid[:, 0]]  # the 20 finger joints, actuator order
+    data.qpos[fadr] = q[0]
+    data.qpos[hadr:hadr + 3], data.qpos[hadr + 3:hadr + 7] = wp[0], wq[0]
     data.qpos[jadr:jadr + 3] = op[0]
     data.qpos[jadr + 3:jadr + 7] = oq[0]
     data.mocap_pos[0], data.mocap_quat[0] = wp[0], wq[0]

@@ -43,10 +43,10 @@ class ObjectPlan:
 
 PLANS: dict[str, ObjectPlan] = {
     "pen": ObjectPlan(
-        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.2, 0.0, 0.0)),
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True),
         GraspTemplate("tripod", "tripod", (0, 1, 2)), (0.55, -0.14, 0.82), 0.0, "write"),
     "hammer": ObjectPlan(
-        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
+        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0), oppose_thumb=True),
         GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
                       handle_s=-0.75), (0.0, 0.955, 0.296), 0.0, "swing"),
     "stick": ObjectPlan(
