@@ -97,11 +97,12 @@ def test_synthesized_pinch_lifts(obj, kwargs):
     """Re-deriving the contact pose with `grasp_synth` gives a grasp that lifts as well."""
     import dataclasses
 
-    from dextag.assets.grasp import SCRIPTS, run_grasp
+    from dextag.assets.grasp import SCRIPTS, palm_pose_of, run_grasp
     from dextag.assets.grasp_synth import synthesize_pinch
 
     m = compile_scene(obj)
     contact, cost = synthesize_pinch(m, restarts=2, **kwargs)
     assert cost < 0.01
-    result = run_grasp(m, dataclasses.replace(SCRIPTS[obj], contact=contact))
+    script = dataclasses.replace(SCRIPTS[obj], contact=contact, palm_pose=palm_pose_of(m, contact))
+    result = run_grasp(m, script)
     assert (result.object_pos[result.hold(), 2] - result.rest_pos[2]).min() > 0.10

@@ -34,13 +34,17 @@ _HI = np.array([W.JOINT_RANGE[j][1] for j in W.HAND_JOINTS])
 class GraspScript:
     """Joint targets at first contact (27,) rad and the open/close offsets of the hand joints."""
 
-    contact: np.ndarray  # (27,) rad, arm (7) then hand (20)
+    contact: np.ndarray  # (27,) rad, arm (7) then hand (20); the arm part is for the coaxial mount (see palm_pose)
     flex: np.ndarray  # (20,) 0/1, hand joints that open and close
     open_delta: float  # rad subtracted while approaching
     close_delta: float  # rad added past contact: the squeeze
     lift: float = 0.12  # m
     timing: dict = field(default_factory=lambda: {"pre": 0.3, "descend": 1.0, "close": 0.8, "settle": 0.2,
                                                    "lift": 1.0})
+
+    palm_pose: tuple[tuple[float, float, float], tuple[float, float, float, float]] = ((0, 0, 0), (1, 0, 0, 0))
+    # ^ world palm pose at contact, (pos m, quat wxyz): what the arm joints above give with a coaxial adapter
+    #   (pitch 0); any other mount reaches it by IK, so the grasp does not depend on the adapter
 
     @property
     def arm_grasp(self) -> np.ndarray:
@@ -70,6 +74,7 @@ SCRIPTS: dict[str, GraspScript] = {
         flex=_flex(2, 3, 6, 7, 10, 11),  # thumb, index, middle joint3/joint4
         open_delta=0.4,
         close_delta=0.3,
+        palm_pose=((-0.0262, -0.10037, 0.09956), (0.53036, -0.80422, 0.09139, 0.25219)),
     ),
     "hammer": GraspScript(
         contact=np.array([0.13845, 0.83948, 0.418, 1.37306, -1.45117, 1.75146, -0.91778,  # arm
@@ -80,6 +85,7 @@ SCRIPTS: dict[str, GraspScript] = {
         open_delta=0.3,
         close_delta=0.4,
         lift=0.15,  # the hammer hangs head-down a little: its lowest point ends > 10 cm above the table
+        palm_pose=((0.05908, 0.10925, 0.09808), (0.40235, 0.35405, 0.6936, -0.48133)),
     ),
 }
 
@@ -91,7 +97,7 @@ class GraspResult:
     object_quat: np.ndarray  # (T,4) wxyz
     rest_pos: np.ndarray  # (3,) m
     hold_start: float  # s, end of the lift
-    ik_error: float  # m + rad, worst of the two IK solves (pre-grasp, lift)
+    ik_error: float  # m + rad, worst of the three IK solves (grasp, pre-grasp, lift)
     key_qpos: list[np.ndarray]  # qpos at the end of every phase
 
     def hold(self) -> np.ndarray:
@@ -99,7 +105,8 @@ class GraspResult:
         return self.t > self.hold_start
 
 
-def _palm_pose(model: mujoco.MjModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def palm_pose_of(model: mujoco.MjModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World palm (pos, quat wxyz) of the 27 joints `q` on `model`."""
     data = mujoco.MjData(model)
     data.qpos[:27] = q
     mujoco.mj_kinematics(model, data)
@@ -114,12 +121,12 @@ def run_grasp(model: mujoco.MjModel, script: GraspScript, hold: float = 2.0) -> 
     mujoco.mj_forward(model, data)
     obj = model.body("object").id
     rest = data.xpos[obj].copy()
-    arm_grasp = np.asarray(script.arm_grasp, float)
-    palm_pos, palm_quat = _palm_pose(model, np.concatenate([arm_grasp, script.hand_open]))
+    palm_pos, palm_quat = (np.asarray(x, float) for x in script.palm_pose)
+    arm_grasp, e0 = palm_ik(model, palm_pos, palm_quat, q_hand=script.hand_open)
     up = np.array([0.0, 0.0, 1.0])
     arm_pre, e1 = palm_ik(model, palm_pos + 0.08 * up, palm_quat, q_arm0=arm_grasp, q_hand=script.hand_open)
     arm_lift, e2 = palm_ik(model, palm_pos + script.lift * up, palm_quat, q_arm0=arm_grasp, q_hand=script.hand_close)
-    errors = [e1, e2]
+    errors = [e0, e1, e2]
     data.qpos[:7], data.qpos[7:27] = arm_pre, script.hand_open
     data.ctrl[:7], data.ctrl[7:] = arm_pre, script.hand_open
     dt = model.opt.timestep

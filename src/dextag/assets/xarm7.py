@@ -5,8 +5,16 @@ capsules per link (inferred, the source has meshes only); the arm does not colli
 
 Adapter (none is published, robot-facts §2.6): a rigid 52 g cylinder (the WUJI docking part's mass) on the
 flange; the palm frame sits `ArmConfig.adapter_length` out along flange +z with palm +z = flange +z, rotated
-by `adapter_yaw` about flange z. 0.05 m = the 50 mm docking part, with its 9 mm palm boss below the palm
-origin sunk into it (robot-facts §2.6 suggests 0.03-0.05 m). Yaw 0: palm normal (+x) = flange +x.
+by `adapter_yaw` about flange z, then pitched by `adapter_pitch` about the palm's y axis (across the palm).
+0.05 m = the 50 mm docking part, with its 9 mm palm boss below the palm origin sunk into it (robot-facts
+§2.6 suggests 0.03-0.05 m). Yaw 0, pitch 0: palm normal (+x) = flange +x.
+
+Pitch -60 deg (a wedge adapter, as many arm-mounted dexterous hands use): the flange axis leans toward the
+palm normal, so with the palm down and the fingers level, as a person picks a pen off a table, the flange
+and wrist links sit behind and *above* the palm instead of level with it. Measured on 12 synthetic pen
+demos (seed 0, `paper` noise) with the kinematic retargeter: coaxial mount (pitch 0) -> arm links touch the
+table in 6/12 pickups and 385 frames are unreachable; pitch -45 deg -> 0 touches, 106 unreachable;
+pitch -60 deg -> 0 touches, 1 unreachable frame.
 """
 
 from __future__ import annotations
@@ -31,14 +39,16 @@ class ArmConfig:
 
     adapter_length: float = 0.05  # m, flange face -> palm origin along flange z
     adapter_yaw: float = 0.0  # rad, palm about flange z
+    adapter_pitch: float = -math.pi / 3  # rad, palm about its own y after the yaw: the 60 deg wedge (see module doc)
     adapter_radius: float = 0.0305  # m, docking part half-width
     gravity_compensation: bool = True  # the xArm controller compensates the arm's own weight (not the payload)
 
 
 def adapter_transform(cfg: ArmConfig) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
     """Palm pose in the flange (link7) frame: (pos (3,) m, quat (4,) wxyz)."""
-    half = 0.5 * cfg.adapter_yaw
-    return (0.0, 0.0, cfg.adapter_length), (math.cos(half), 0.0, 0.0, math.sin(half))
+    cy, sy = math.cos(0.5 * cfg.adapter_yaw), math.sin(0.5 * cfg.adapter_yaw)
+    cp, sp = math.cos(0.5 * cfg.adapter_pitch), math.sin(0.5 * cfg.adapter_pitch)
+    return (0.0, 0.0, cfg.adapter_length), (cy * cp, -sy * sp, cy * sp, sy * cp)  # Rz(yaw) Ry(pitch)
 
 
 def _add_capsules(body, name: str) -> None:
