@@ -34,7 +34,7 @@ class ReplayConfig:
     friction: tuple[float, float, float] = (1.2, 0.01, 0.0002)  # skin: sliding, torsional (m), rolling (m)
     condim: int = 4  # 6: the pad's contact patch also resists rolling
     min_frame_share: float = 0.8  # of frames within the limits for a demo to pass
-    squeeze: float = 0.12  # rad: held fingers are commanded this far past the recorded angles, into the object
+    squeeze: float = 0.04  # rad: held fingers are commanded this far past the recorded angles, into the object
     squeeze_ramp: float = 0.15  # s: a finger's squeeze builds up over this time once its pad touches the object
     palm_solref: tuple[float, float] = (0.004, 1.0)  # weld of the palm to its mocap target (the recorded wrist)
     noslip_iterations: int = 10  # MuJoCo's post-solver that removes the soft-friction creep (grasps slip without)

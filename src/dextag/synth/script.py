@@ -36,7 +36,8 @@ class ObjectPlan:
 
     pickup: GraspTemplate
     functional: GraspTemplate
-    functional_axis_palm: tuple[float, float, float]  # handle axis direction in the palm, functional grasp
+    functional_axis_palm: tuple[float, float, float] | None  # handle axis in the palm, functional grasp (None: where
+    # the pickup grasp holds it; the task's reorientation is then done by the wrist, not by sliding fingers)
     functional_roll: float  # rad about that axis
     motion: str  # "write" | "swing" | "stir" | "scoop" | "pour"
 
@@ -44,11 +45,11 @@ class ObjectPlan:
 PLANS: dict[str, ObjectPlan] = {
     "pen": ObjectPlan(
         GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True),
-        GraspTemplate("tripod", "tripod", (0, 1, 2)), (0.55, -0.14, 0.82), 0.0, "write"),
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True), None, 0.0, "write"),
     "hammer": ObjectPlan(
-        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0), oppose_thumb=True),
+        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0), oppose_thumb=True, handle_s=0.55),
         GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
-                      handle_s=-0.75), (0.0, 0.955, 0.296), 0.0, "swing"),
+                      handle_s=0.3), (0.0, 0.955, 0.296), 0.0, "swing"),
     "stick": ObjectPlan(
         GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
         GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
@@ -190,9 +191,12 @@ class DemoScripter:
         w_pos_g1 = o_pos0 - w_rot_g1 @ g1.obj_pos
 
         # functional grasp: the handle along the plan's palm direction
-        axis_f = torch.tensor(plan.functional_axis_palm, dtype=F64)
-        r_f = _rot(axis_f / axis_f.norm() * (plan.functional_roll + rng.normal(0, 0.1))) @ _rot_between(
-            obj.handle_axis, axis_f / axis_f.norm())
+        if plan.functional_axis_palm is None:
+            r_f = _rot(g1.obj_rot @ obj.handle_axis * (plan.functional_roll + rng.normal(0, 0.1))) @ g1.obj_rot
+        else:
+            axis_f = torch.tensor(plan.functional_axis_palm, dtype=F64)
+            r_f = _rot(axis_f / axis_f.norm() * (plan.functional_roll + rng.normal(0, 0.1))) @ _rot_between(
+                obj.handle_axis, axis_f / axis_f.norm())
         g2 = self._grasp(plan.functional, r_f)
 
         T = {k: self._frames(v) for k, v in dict(
