@@ -47,9 +47,9 @@ PLANS: dict[str, ObjectPlan] = {
         GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True),
         GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True), None, 0.0, "write"),
     "hammer": ObjectPlan(
-        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0), oppose_thumb=True, handle_s=0.55),
-        GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
-                      handle_s=0.3), (0.0, 0.955, 0.296), 0.0, "swing"),
+        GraspTemplate("top", "pinch", (0, 1, 2, 3), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True, handle_s=0.55),
+        GraspTemplate("top", "pinch", (0, 1, 2, 3), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True, handle_s=0.55), None,
+        0.0, "swing"),
     "stick": ObjectPlan(
         GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
         GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
@@ -425,7 +425,7 @@ class DemoScripter:
             q = q.clone()
             q[near] = release_penetrating(self.hand, self.geom, self.obj, q_new, rel_p[near], rel_r[near])
         lifted = torch.as_tensor(m.attached) & held.any(1)
-        rel_p = self._keep_support(q, rel_p, rel_r, lifted)
+        rel_p = self._keep_support(q, rel_p, rel_r, lifted, world=(wp, wr))
         q, rel_p, rel_r = self._hold_unsupported(q, rel_p, rel_r, lifted)
         m.q = q.numpy()
         m.object_rot[m.attached] = (wr @ rel_r)[torch.as_tensor(m.attached)].numpy()
@@ -454,8 +454,11 @@ class DemoScripter:
             q[i], rel_p[i], rel_r[i] = q[j], rel_p[j], rel_r[j]
         return q, rel_p, rel_r
 
-    def _keep_support(self, q: Tensor, rel_p: Tensor, rel_r: Tensor, lifted: Tensor, touch: float = 0.0005) -> Tensor:
-        """Where a held object touches fewer than 2 hand parts, slide it (palm frame) onto the nearest free finger."""
+    def _keep_support(self, q: Tensor, rel_p: Tensor, rel_r: Tensor, lifted: Tensor, touch: float = 0.0005,
+                      world: tuple[Tensor, Tensor] | None = None) -> Tensor:
+        """Where a held object touches fewer than 2 hand parts, slide it (palm frame) onto the nearest free finger.
+
+        `world` = (wrist_pos (T,3), wrist_rot (T,3,3)): a slide that would push the object into the table is refused."""
         eye = torch.eye(3, dtype=F64).expand(len(q), 3, 3)
         zero = torch.zeros(len(q), 3, dtype=F64)
         fingers = torch.as_tensor(self.geom.cap_body)
@@ -483,6 +486,11 @@ class DemoScripter:
                 trial = rel_p[i] + rel_r[i] @ nrm[0] * (float(free[f]) + touch)
                 cg, pg = hand_object_gaps(self.hand, self.geom, self.obj, q[i:i + 1], zero[:1], eye[:1], trial[None],
                                           rel_r[i:i + 1])
+                if world is not None:  # nor for the table (z = 0)
+                    w_p, w_r = world
+                    low = float((w_p[i, 2] + (w_r[i] @ (trial[:, None] + rel_r[i] @ self.samples.T))[2]).min())
+                    if low < -0.0005:
+                        continue
                 if float(torch.minimum(cg.amin(), pg.amin())) >= -0.0025:  # never trade support for penetration
                     rel_p[i] = trial
         return rel_p
