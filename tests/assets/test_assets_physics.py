@@ -7,24 +7,27 @@ from mujoco import batch as mjb
 
 from dextag.assets import sensors
 from dextag.assets.ik import palm_ik
-from dextag.assets.scene import compile_scene
+from dextag.assets.scene import SceneConfig, compile_scene, sync_act
 
 PALM_DOWN = (0.5, 0.5, 0.5, -0.5)  # wxyz: palm normal (+x) -> world -z, palm +y -> world +x, fingers -> world -y
 
 
 def random_pd_rollout(obj: str, n_worlds: int, seconds: float, seed: int = 0, arm_amplitude: float = 0.1,
-                      hold: float = 0.5, ramp: bool = True) -> dict:
+                      hold: float = 0.5, ramp: bool = True, cfg: SceneConfig = SceneConfig()) -> dict:
     """Hand above `obj`; every `hold` s a new random target: hand uniform over the full ctrl range, arm within
     +-`arm_amplitude` rad of the start pose. `ramp`: the targets move linearly to the new draw over the
-    period (a policy's smooth targets); otherwise they jump. Returns the max hand-object penetration per
+    period (a policy's smooth targets); otherwise they jump. `cfg`: the scene config. Returns the max hand-object penetration per
     world (m), whether each world touched the object, and whether the state stayed finite."""
-    m = compile_scene(obj)
+    m = compile_scene(obj, cfg)
     q_arm, err = palm_ik(m, (0.0, 0.12, 0.08), PALM_DOWN)
     assert err < 1e-4
     b = mjb.Batch(m, nsim=n_worlds, nthread=2)
     qpos, ctrl, sd = b.bind("qpos"), b.bind("ctrl"), b.bind("sensordata")
+    act = b.bind("act") if m.na else None
     b.reset(keyframe=m.key("home").id)
     qpos[:, :7], ctrl[:, :7] = q_arm, q_arm
+    if act is not None:  # the command filters start at the targets
+        sync_act(m, ctrl, act)
     b.forward()
     rng = np.random.default_rng(seed)
     lo, hi = m.actuator_ctrlrange[7:].T
@@ -53,21 +56,34 @@ def test_random_pd_short():
     assert out["penetration"].max() < 0.005
 
 
+_JUMP_DEFAULT = pytest.mark.xfail(reason="default servo (no command filter): jumping targets reach 5-7 mm "
+                                  "(results/assets_random_pd_jump.txt)", strict=False)
+
+
 @pytest.mark.slow
+@pytest.mark.parametrize("model,ramp", [("default", True), ("filtered", True), ("filtered", False),
+                                        pytest.param("default", False, marks=_JUMP_DEFAULT)],
+                         ids=["default-ramp", "filtered-ramp", "filtered-jump", "default-jump"])
 @pytest.mark.parametrize("obj", ["pen", "hammer"])
-def test_random_pd_64_worlds_10s(obj):
-    out = random_pd_rollout(obj, n_worlds=64, seconds=10.0)
+def test_random_pd_64_worlds_10s(obj, model, ramp):
+    """Issue 3: 64 worlds x 10 s of random targets, re-drawn every 0.5 s and approached linearly (ramp) or
+    jumping: finite, < 5 mm hand-object penetration. Jumping targets need the 0.1 s command filter
+    (`SceneConfig.filtered()`, see `assets.wuji_hand`); numbers in results/assets_random_pd_jump.txt."""
+    cfg = SceneConfig().filtered() if model == "filtered" else SceneConfig()
+    out = random_pd_rollout(obj, n_worlds=64, seconds=10.0, ramp=ramp, cfg=cfg)
     assert out["finite"]
     assert out["touched"].mean() > 0.5
     assert out["penetration"].max() < 0.005, f"max {out['penetration'].max() * 1000:.1f} mm"
 
 
+@pytest.mark.parametrize("model", ["default", "filtered"])
 @pytest.mark.parametrize("obj", ["pen", "hammer"])
-def test_scripted_grasp_lifts_and_holds(obj):
-    """The scripted grasp lifts the object >= 10 cm clear of the table and holds it 2 s without slipping."""
+def test_scripted_grasp_lifts_and_holds(obj, model):
+    """The scripted grasp lifts the object >= 10 cm clear of the table and holds it 2 s without slipping
+    (also with the 0.1 s command filters of `SceneConfig.filtered()`)."""
     from dextag.assets.grasp import SCRIPTS, run_grasp
 
-    m = compile_scene(obj)
+    m = compile_scene(obj, SceneConfig().filtered() if model == "filtered" else SceneConfig())
     result = run_grasp(m, SCRIPTS[obj], hold=2.0)
     assert result.ik_error < 1e-4
     hold = result.hold()

@@ -54,3 +54,36 @@ def test_pen_between_fingers_reads_contact(scene):
     bk.reset(torch.ones(1, dtype=torch.bool), s)
     d = bk.state().fingertip_dist[0]
     assert d[1] < 0.005 and (d[[0, 2, 3, 4]] > d[1]).all()
+
+
+def test_filtered_scene_resets_the_command_filters():
+    """With `SceneConfig.filtered()` (27 act states) a reset to a state holds it: act = ctrl = the pose, on
+    the CPU backend and (if installed) the Warp backend, and both then step alike."""
+    from dextag.assets.scene import SceneConfig
+
+    obj = get_object("pen")
+    sim = prepare_model(build_scene(obj, SceneConfig().filtered()))
+    assert sim.model.na == 27
+    backends = [make_backend("cpu", sim, 2, object_parts=obj.parts, nthread=2)]
+    try:
+        import mujoco_warp  # noqa: F401
+
+        backends.append(make_backend("warp", sim, 2, object_parts=obj.parts, device="cpu"))
+    except ImportError:
+        pass
+    start = backends[0].state().clone()
+    start.qpos[:, 1] += 0.05  # shoulder moved: the reset must not pull it back to the home targets
+    start.qpos[:, 7:27] += 0.1
+    ones = torch.ones(2, dtype=torch.bool)
+    for bk in backends:
+        bk.reset(ones, start)
+        act = bk._act.cpu() if isinstance(bk._act, torch.Tensor) else torch.as_tensor(bk._act)
+        torch.testing.assert_close(act.float(), start.qpos[:, :27].float(), atol=1e-6, rtol=0)
+        for _ in range(5):
+            bk.step(start.qpos[:, :27])
+    states = [bk.state() for bk in backends]
+    # unsynced filters (act = 0) would swing the arm towards q = 0; the weak hand servos sag a little under gravity
+    torch.testing.assert_close(states[0].qpos[:, :7], start.qpos[:, :7], atol=5e-3, rtol=0)
+    torch.testing.assert_close(states[0].qpos[:, 7:27], start.qpos[:, 7:27], atol=3e-2, rtol=0)
+    for s in states[1:]:
+        torch.testing.assert_close(s.qpos.cpu(), states[0].qpos, atol=1e-3, rtol=0)

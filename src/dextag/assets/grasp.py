@@ -25,6 +25,7 @@ import numpy as np
 
 from dextag.assets import wuji_constants as W
 from dextag.assets.ik import palm_ik
+from dextag.assets.scene import sync_act
 
 _LO = np.array([W.JOINT_RANGE[j][0] for j in W.HAND_JOINTS])
 _HI = np.array([W.JOINT_RANGE[j][1] for j in W.HAND_JOINTS])
@@ -129,6 +130,7 @@ def run_grasp(model: mujoco.MjModel, script: GraspScript, hold: float = 2.0) -> 
     errors = [e0, e1, e2]
     data.qpos[:7], data.qpos[7:27] = arm_pre, script.hand_open
     data.ctrl[:7], data.ctrl[7:] = arm_pre, script.hand_open
+    sync_act(model, data.ctrl, data.act)
     dt = model.opt.timestep
     t, pos, quat, keys = [], [], [], []
 

@@ -2,13 +2,15 @@
 
 Layout: the arm base stands on the table at `SceneConfig.arm_base_pos` (default 0.45 m behind the world
 origin, facing +x), so a hand 0.1-0.4 m above the table around the origin is inside the arm's reach with
-the palm down. qpos = arm (7), hand (20), object free joint (7: pos, quat wxyz); ctrl = arm (7), hand (20).
+the palm down. qpos = arm (7), hand (20), object free joint (7: pos, quat wxyz); ctrl = arm (7), hand (20);
+with `SceneConfig.filtered()` (command filters, see `wuji_hand`) act = the filtered targets of the 27
+actuators: `home` sets them to its ctrl; code that writes qpos/ctrl directly calls `sync_act`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -53,6 +55,12 @@ class SceneConfig:
     object_yaw: float = 0.0  # rad
     arm: ArmConfig = field(default_factory=ArmConfig)
     hand: HandConfig = field(default_factory=HandConfig)
+
+    def filtered(self, command_tau: float = 0.1) -> "SceneConfig":
+        """This config with the 0.1 s command filter on every arm and hand actuator (see `wuji_hand`): the
+        variant that keeps jumping random targets < 5 mm deep in the object, at a 0.1 s command lag."""
+        return replace(self, arm=replace(self.arm, command_tau=command_tau),
+                       hand=replace(self.hand, command_tau=command_tau))
 
 
 def add_object(spec: mujoco.MjSpec, obj: ObjectSpec, pos, quat, solref=(0.02, 1.0),
@@ -129,8 +137,24 @@ def build_scene(object: str | ObjectSpec = "pen", cfg: SceneConfig = SceneConfig
     spec.add_exclude(bodyname1=W.PALM_BODY, bodyname2=X.FLANGE_BODY)  # palm and flange touch through the adapter
     hand_home = [min(max(0.0, lo), hi) for lo, hi in (W.JOINT_RANGE[j] for j in W.HAND_JOINTS)]
     qpos = list(X.HOME_QPOS) + hand_home + list(obj_pos) + list(obj_quat)
-    spec.add_key(name=HOME_KEY, qpos=qpos, ctrl=list(X.HOME_QPOS) + hand_home)
+    ctrl = list(X.HOME_QPOS) + hand_home
+    act = (list(X.HOME_QPOS) if cfg.arm.command_tau else []) + (hand_home if cfg.hand.command_tau else [])
+    spec.add_key(name=HOME_KEY, qpos=qpos, ctrl=ctrl, **({"act": act} if act else {}))
     return spec
+
+
+def filtered_actuators(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(actuator ids, their `act` addresses) of the actuators with a command filter (`command_tau` > 0)."""
+    ids = np.flatnonzero(model.actuator_actadr >= 0)
+    return ids, model.actuator_actadr[ids]
+
+
+def sync_act(model: mujoco.MjModel, ctrl, act) -> None:
+    """Set the filter states `act (..., na)` to the targets `ctrl (..., nu)` in place (numpy or torch): the
+    filtered command starts at the commanded one, so a reset that writes qpos and ctrl holds its pose."""
+    ids, adr = filtered_actuators(model)
+    if len(ids):
+        act[..., adr] = ctrl[..., ids]
 
 
 def compile_scene(object: str | ObjectSpec = "pen", cfg: SceneConfig = SceneConfig()) -> mujoco.MjModel:

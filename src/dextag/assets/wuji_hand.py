@@ -18,7 +18,25 @@ at the 0.005 s step, fingertips tunnel up to 2 cm into objects. Three changes (a
 passive damping effort / (0.6 x velocity limit) caps the free-running joint speed; contact time constant
 2 x dt; impedance (0.95, 0.99) because MuJoCo's contact stiffness scales with the tiny effective mass of a
 phalanx. Measured (64 worlds x 10 s, targets re-drawn every 0.5 s and approached linearly): max
-hand-object penetration 3.3 mm with the hammer. Targets that jump still reach 5-8 mm at first impact.
+hand-object penetration 3.3 mm with the hammer.
+
+Jumping targets (re-drawn every 0.5 s, no ramp) reach 5.2 mm (pen) and 7.2 mm (hammer): the fingertip
+closes at up to ~1.25 m/s (several joints at their damping-capped speed plus the arm), ~6 mm per 5 ms step
+before the first contact is even detected, and implicitfast treats joint damping and servo kv implicitly
+(dt x D ~ the joint inertia) while the contact solver sees only M, so the first contact step arrests only
+about half of that speed. Measured (hammer, jump, 64 worlds x 10 s; `results/assets_random_pd_jump.txt`),
+no contact-side change suffices: solimp (0.99, 0.999) 6.4 mm; solref damping ratio 0.5 (4 x stiffer) 5.7 mm;
+direct solref with b = 300-400 1/s unstable (18-43 mm); the `discrete` integrator 7.8 mm (5.8 mm with solref
+0.005); speed_fraction 0.3 5.4 mm (more damping = less effective contacts); a 2 mm contact margin 5.8 mm
+(4.5-5.7 mm with speed_fraction 0.3-0.5) but it holds objects 2 mm off the pads, which blanks the
+penetration-based tactile sensor. What works is smoothing the command: `command_tau` = 0.1 s (filterexact)
+on every arm AND hand actuator: 4.3-4.6 mm hammer, 4.4 mm pen (two seeds); 0.07 s: 4.9-5.5 mm; 0.05 s:
+5.7 mm; arm only: 6.0-6.3 mm; hand only: 7.1 mm. The real robot never steps its setpoint either
+(`deploy.safety` rate-limits commands to 0.5 x the URDF velocities). Cost: a command reaches the servo with
+a 0.1 s lag (5 control steps at 50 Hz): in `tests/envs/test_envs_replay.py` the open-loop replay's
+hand_joints reward drops from 0.826 to 0.719 (0.752 with 0.05 s), below that test's 0.8. Hence
+`command_tau` defaults to 0 (the servo as before) until the env owners accept the lag; the slow random-PD
+test checks jumping targets with `SceneConfig.filtered()` (both filters at 0.1 s).
 """
 
 from __future__ import annotations
@@ -50,6 +68,11 @@ class HandConfig:
     # passive joint damping = effort / (speed_fraction x URDF velocity limit): a saturated servo runs at most
     # at that speed (the servo's own kv is clipped with its force). 0 disables the damping.
     speed_fraction: float = 0.6
+    # first-order low-pass (MuJoCo `filterexact`, time constant in s) between the commanded target and the
+    # servo (position actuator `timeconst`): a jumping target reaches the servo as an exponential. 0.1 s (with
+    # the arm's) keeps jumping random targets < 5 mm deep, at the cost of a 0.1 s command lag (see the module
+    # docstring); adds one `act` per actuator (= the filtered target; `scene.sync_act` sets it). 0 = off.
+    command_tau: float = 0.0
 
 
 def tip_geom_name(finger: int) -> str:
@@ -127,7 +150,8 @@ def add_hand(spec: mujoco.MjSpec, parent, cfg: HandConfig = HandConfig(), pos=(0
             body = _add_link(body, finger, link, cfg)
     for joint, actuator in zip(C.HAND_JOINTS, C.HAND_ACTUATORS):
         act = spec.add_actuator(name=actuator, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=C.ACTUATOR_KP[joint] * cfg.kp_scale, kv=C.ACTUATOR_KV[joint] * cfg.kv_scale)
+        act.set_to_position(kp=C.ACTUATOR_KP[joint] * cfg.kp_scale, kv=C.ACTUATOR_KV[joint] * cfg.kv_scale,
+                            timeconst=cfg.command_tau)
         act.ctrlrange = C.JOINT_RANGE[joint]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = (-C.JOINT_EFFORT[joint], C.JOINT_EFFORT[joint])

@@ -42,6 +42,8 @@ class ArmConfig:
     adapter_pitch: float = -math.pi / 3  # rad, palm about its own y after the yaw: the 60 deg wedge (see module doc)
     adapter_radius: float = 0.0305  # m, docking part half-width
     gravity_compensation: bool = True  # the xArm controller compensates the arm's own weight (not the payload)
+    # s, first-order filter on the joint targets (as `HandConfig.command_tau`, see `wuji_hand`); 0 = off
+    command_tau: float = 0.0
 
 
 def adapter_transform(cfg: ArmConfig) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
@@ -88,7 +90,7 @@ def add_arm(spec: mujoco.MjSpec, parent, cfg: ArmConfig = ArmConfig(), pos=(0, 0
     collision.set_group(g, "visual")
     for joint, actuator in zip(C.ARM_JOINTS, C.ARM_ACTUATORS):
         act = spec.add_actuator(name=actuator, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=C.ACTUATOR_KP[joint], kv=C.ACTUATOR_KD[joint])
+        act.set_to_position(kp=C.ACTUATOR_KP[joint], kv=C.ACTUATOR_KD[joint], timeconst=cfg.command_tau)
         act.ctrlrange, act.ctrllimited = C.JOINT_RANGE[joint], mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = (-C.JOINT_EFFORT[joint], C.JOINT_EFFORT[joint])
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 import torch
 
+from dextag.assets.scene import sync_act
 from dextag.constants import CONTROL_SUBSTEPS
 from dextag.deploy.robot import JOINT_NAMES, N_JOINTS, PointCloud, RobotState
 from dextag.sensors.camera import WristCamera, WristCameraConfig, to_point_cloud
@@ -76,6 +77,7 @@ class SimRobot:
         self.data.qpos[a:a + 3] = pos + [dx, dy, 0.0]
         self.data.qpos[a + 3:a + 7] = q
         self.data.ctrl[self.act] = self.data.qpos[self.qadr]
+        sync_act(self.model, self.data.ctrl, self.data.act)  # command filters (if any) start at the targets
         mujoco.mj_forward(self.model, self.data)
         self.pending.clear()
         self.held = False

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from dextag.assets.scene import sync_act
 from dextag.constants import CONTROL_SUBSTEPS, N_ACTIONS
 from dextag.sim.backend import SimState
 from dextag.sim.model import SceneNames, SimModel, prepare_model
@@ -51,6 +52,7 @@ class CpuBackend:
         # bind every field we read BEFORE the first call (outputs bound later read zeros until the next call)
         self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self._sd = b.bind("sensordata")
+        self._act = b.bind("act") if m.na else None  # command-filter states (`assets.scene.sync_act`)
         self.readout = Readout(self.sim, object_parts)
         self.hand_body_names = list(self.sim.hand_body_names)
         self._failed = np.zeros(self.num_envs, dtype=bool)
@@ -71,6 +73,10 @@ class CpuBackend:
             self._qpos[ids] = qpos
             self._qvel[ids] = _rows(state.qvel, ids)
             self._ctrl[ids] = qpos[:, self.sim.actuator_qpos]  # the PD targets hold the reset pose
+            if self._act is not None:  # and so do their filtered values
+                act = self._act[ids]
+                sync_act(self.sim.model, self._ctrl[ids], act)
+                self._act[ids] = act
             b.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
         self._failed[ids] = False
 

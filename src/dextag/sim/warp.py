@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from dextag.assets.scene import sync_act
 from dextag.constants import CONTROL_SUBSTEPS, N_ACTIONS
 from dextag.sim.backend import SimState
 from dextag.sim.model import SceneNames, SimModel, prepare_model
@@ -71,6 +72,8 @@ class WarpBackend:
         dw = self.dw
         self._qpos, self._qvel, self._ctrl = wp.to_torch(dw.qpos), wp.to_torch(dw.qvel), wp.to_torch(dw.ctrl)
         self._sd = wp.to_torch(dw.sensordata)
+        self._act = wp.to_torch(dw.act) if m.na else None
+        self._model = m
         if self.keyframe >= 0:
             self._home_qpos = torch.tensor(m.key_qpos[self.keyframe], dtype=torch.float32, device=self.device)
             self._home_qvel = torch.tensor(m.key_qvel[self.keyframe], dtype=torch.float32, device=self.device)
@@ -139,6 +142,10 @@ class WarpBackend:
             self._qpos[ids] = qpos
             self._qvel[ids] = qvel
             self._ctrl[ids] = ctrl
+            if self._act is not None:  # the command filters start at the held targets
+                act = self._act[ids]
+                sync_act(self._model, ctrl, act)
+                self._act[ids] = act
             self._vel_stage()  # recomputes every world; unchanged worlds get identical values
         self._failed[ids] = False
 
