@@ -5,6 +5,7 @@ Only this module catches `DextagError`: it prints one line per problem and exits
 
 from __future__ import annotations
 
+import os
 import sys
 
 from dextag.errors import DextagError
@@ -37,6 +38,8 @@ def _usage() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # offscreen rendering (scene pictures, videos) on a machine without a display: EGL unless the user chose
+    os.environ.setdefault("MUJOCO_GL", "egl")
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(_usage())

@@ -250,3 +250,13 @@ def test_frame0_fraction_puts_that_share_of_training_starts_at_frame_zero(make_e
     share = (starts == 0).float().mean().item()  # uniform RSI alone puts ~1/35 of starts at 0
     assert 0.35 < share < 0.65
     assert (make_env(refs, num_envs=64, seed=3).start > 0).float().mean() > 0.9  # default: plain RSI
+
+
+def test_residual_actions_scale_arm_and_hand_separately(make_env, hold_refs):
+    """Residual mode: target = reference joints(t+1) + scale * a, 0.1 rad per unit on the arm, 0.5 on the hand."""
+    env = make_env(hold_refs(m=2, length=20), num_envs=2, mode="eval", action_mode="residual")
+    ref = env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"]
+    a = torch.full((2, 27), 0.2)
+    expect = (ref + torch.tensor([0.02] * 7 + [0.1] * 20)).clamp(env.ctrl_low, env.ctrl_high)
+    assert torch.allclose(env._ctrl(a), expect, atol=1e-6)
+    assert torch.allclose(env._ctrl(torch.zeros(2, 27)), ref.clamp(env.ctrl_low, env.ctrl_high), atol=1e-6)

@@ -119,9 +119,10 @@ def export_teacher(run: Path, path: Path) -> Path:
     action_space = {"type": "normalised_joint_targets", "ctrl_low": list(map(float, low)),
                     "ctrl_high": list(map(float, high))}
     if getattr(cfg, "action_mode", "absolute") == "residual":  # target = reference joints(t+1) + scale * a
-        from dextag.envs.tracking import TrackingEnvConfig
+        from dextag.envs.tracking import TrackingEnvConfig, residual_scales
 
-        action_space |= {"type": "residual_joint_targets", "residual_scale": TrackingEnvConfig().residual_scale}
+        action_space |= {"type": "residual_joint_targets",
+                         "residual_scale": residual_scales(TrackingEnvConfig()).tolist()}  # (27,) rad per unit
     manifest = {"kind": "teacher", "source": str(run), "terms": {"obs": _terms("policy", cfg.variant),
                                                                  "future": _terms("future", cfg.variant)},
                 "action_space": action_space,

@@ -66,7 +66,12 @@ class TrackingEnvConfig:
     substeps: int = CONTROL_SUBSTEPS
     sim_dt: float = SIM_DT
     action_mode: str = "absolute"  # absolute: a in [-1,1] over ctrlrange | residual: ref joints + scale * a
-    residual_scale: float = 0.5  # rad per unit action (residual mode)
+    residual_scale: float = 0.5  # rad per unit action on the hand joints (residual mode)
+    # rad per unit action on the arm joints: the wrist follows a tracker and needs cm-size corrections (0.1 rad
+    # at the shoulder ~ 6 cm at the hand), the fingers need the large ones, and exploration noise on the arm
+    # at the hand's scale knocks every grasp apart
+    residual_scale_arm: float = 0.1
+    reward_scale: float = 1.0  # multiplies the returned reward (the learner's scale; terms and metrics are unscaled)
     rsi_max_start: float = 0.9  # training starts uniformly in the first 90 % of a reference
     rsi_frame0_fraction: float = 0.0  # share of training starts put at frame 0 (where evaluation starts)
     # optional redraw of training starts whose fingertips sit deeper than this in the object (off by default:
@@ -158,6 +163,7 @@ class TrackingEnv(VecEnv):
         self.pivot = torch.zeros(3, device=self.device) if pivot is None else torch.as_tensor(
             pivot, dtype=torch.float32, device=self.device)
         self.weights = R.variant_weights(cfg.rewards, cfg.variant)
+        self.residual_scales = residual_scales(cfg).to(self.device)
         self.limits = dataclasses.replace(cfg.terminations, student=cfg.student or cfg.terminations.student)
         self.spec = obs_spec(cfg.variant)
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
@@ -206,6 +212,7 @@ class TrackingEnv(VecEnv):
 
         terms = self._reward_terms(s, tac, target, action)
         reward = torch.nan_to_num(R.weighted_sum(terms, self.weights), nan=0.0, posinf=0.0, neginf=0.0)
+        reward = reward * self.cfg.reward_scale
         reasons = TERM.compute_terminations(s, target["fingertip_world"], target["object_pos"], target["object_quat"],
                                             self.limits, self.curriculum_step, self.symmetry_axis)
         reasons.update(self.extra_terminations(s, target, terms))
@@ -337,7 +344,7 @@ class TrackingEnv(VecEnv):
     def _ctrl(self, action: Tensor) -> Tensor:
         if self.cfg.action_mode == "residual":
             ref = self._targets(self.refs.frame(self.ref_idx, self.t + 1))["joint_pos"]
-            return torch.maximum(torch.minimum(ref + self.cfg.residual_scale * action, self.ctrl_high), self.ctrl_low)
+            return torch.maximum(torch.minimum(ref + self.residual_scales * action, self.ctrl_high), self.ctrl_low)
         return self.ctrl_low + 0.5 * (action + 1.0) * (self.ctrl_high - self.ctrl_low)
 
     def _normalise(self, joint_pos: Tensor) -> Tensor:
@@ -473,6 +480,12 @@ class TrackingEnv(VecEnv):
         close = getattr(self.backend, "close", None)
         if close is not None:
             close()
+
+
+def residual_scales(cfg: TrackingEnvConfig) -> Tensor:
+    """(27,) rad per unit residual action: arm joints, then hand joints."""
+    return torch.cat([torch.full((N_ARM_JOINTS,), cfg.residual_scale_arm), torch.full((N_ACTIONS - N_ARM_JOINTS,),
+                                                                                     cfg.residual_scale)])
 
 
 def _canonical(q: Tensor) -> Tensor:

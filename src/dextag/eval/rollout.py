@@ -33,12 +33,14 @@ class RolloutResult:
     agreement: np.ndarray  # mean r_tac over the reference's contact frames; NaN without contact frames
     steps: np.ndarray  # control steps of the episode
     termination: dict[str, int] = field(default_factory=dict)  # reason -> episodes ended by it
+    ended_by: list[str] = field(default_factory=list)  # per reference: its termination reasons ("+"), or "end"
 
     def rows(self) -> list[dict]:
+        ended_by = self.ended_by or [""] * len(self.ids)
         return [{"ref": rid, "completion": float(c), "obj": float(o), "hand": float(h), "agreement": float(a),
-                 "steps": int(s)}
-                for rid, c, o, h, a, s in zip(self.ids, self.completion, self.obj, self.hand, self.agreement,
-                                              self.steps)]
+                 "steps": int(s), "ended_by": e}
+                for rid, c, o, h, a, s, e in zip(self.ids, self.completion, self.obj, self.hand, self.agreement,
+                                                 self.steps, ended_by)]
 
 
 def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResult:
@@ -57,6 +59,7 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
     sums = {k: torch.zeros(n, dtype=torch.float64) for k in ("Obj", "Hand", "agree", "steps", "contact")}
     comp = torch.full((n,), math.nan, dtype=torch.float64)
     reasons: dict[str, int] = {}
+    ended_by = ["end"] * m
     with torch.inference_mode():  # reset inside too: the env's buffers become inference tensors here
         obs = env.reset()
         while active.any():
@@ -75,8 +78,14 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
                 sim = tactile.similarity_reward(env.tactile_map.reshape(-1, 24, 32), ref_map.reshape(-1, 24, 32))
                 sums["agree"] += torch.where(contact, sim.double().cpu(), 0.0)
                 sums["contact"] += contact.double()
+            why: dict[int, list[str]] = {}
             for k, v in env.last_terminations.items():
-                reasons[k] = reasons.get(k, 0) + int((v.cpu() & done & was).sum())
+                hit = v.cpu() & done & was
+                reasons[k] = reasons.get(k, 0) + int(hit.sum())
+                for i in hit[:m].nonzero().flatten().tolist():
+                    why.setdefault(i, []).append(k)
+            for i, ks in why.items():
+                ended_by[i] = "+".join(ks)
             ended = was & done
             if ended.any():  # env i tracks reference i: its first episode's completion
                 first = ended[:m]
@@ -94,4 +103,5 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
         agreement=torch.where(contact > 0, sums["agree"][:m] / contact.clamp_min(1), math.nan).numpy(),
         steps=steps.numpy().astype(np.int64),
         termination=reasons,
+        ended_by=ended_by,
     )

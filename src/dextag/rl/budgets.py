@@ -38,6 +38,23 @@ class Budget:
     def iterations(self) -> int:
         return iterations(self.env_steps, self.num_envs, self.steps_per_env)
 
+    @property
+    def vec_steps(self) -> int:
+        """Steps of the vectorised env over the run (every env steps once per vec step)."""
+        return self.iterations * self.steps_per_env
+
+
+def curriculum_schedule(schedule: tuple[tuple[int, float], ...], budget: Budget) -> tuple[tuple[int, float], ...]:
+    """A (vec step, value) curriculum given for the paper's run, compressed to `budget`'s length.
+
+    The paper tightens the table-force limit after 10 k / 20 k steps of a 614 M-step run (the first ~13 %);
+    a CPU budget has a few hundred vec steps, so unscaled it would train under the loosest limit throughout
+    and be judged at evaluation under the tightest (measured: 6/12 pickups of a 49 k-step policy ended by
+    table force). The same fraction of every run is spent on each stage.
+    """
+    frac = min(budget.vec_steps / BUDGETS["paper"].vec_steps, 1.0)
+    return tuple((int(round(step * frac)), value) for step, value in schedule)
+
 
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min", model="small"),

@@ -30,6 +30,8 @@ class TrainArgs:
     action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.5 rad * a)
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0 (evaluation's start); rest RSI
     model: str | None = None  # network sizes: paper (~1.6 M actor parameters) | small; default: the budget's
+    init_std: float | None = None  # initial action noise (normalised units); default: the model preset's
+    reward_scale: float = TrainConfig.reward_scale  # env reward x this for the learner
     out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
     resume: str | None = None  # RUN folder to continue
     quiet: bool = False  # no progress bar
@@ -52,11 +54,14 @@ def main(argv: list[str]) -> int:
     else:
         if not args.refs:
             raise DextagError("--refs: expected a reference HDF5 file (retargeted demos), found nothing")
+        model = model_preset(args.model or resolve_budget(args.budget).model)
+        if args.init_std is not None:
+            model = dataclasses.replace(model, init_std=args.init_std)
         cfg = TrainConfig(refs=args.refs, task=args.task or args.object, variant=args.variant, seed=args.seed,
                           split=args.split, budget=args.budget, num_envs=args.num_envs, device=args.device,
                           env_factory=args.env_factory, save_every_s=args.save_every_s,
-                          model=model_preset(args.model or resolve_budget(args.budget).model), action_mode=args.action_mode,
-                          frame0_fraction=args.frame0_fraction)
+                          model=model, action_mode=args.action_mode, frame0_fraction=args.frame0_fraction,
+                          reward_scale=args.reward_scale)
         run = train(cfg, args.out, progress=not args.quiet)
     print(f"run: {run}")
     return 0

@@ -35,6 +35,10 @@ class PPOConfig:
     max_grad_norm: float = 1.0
     schedule: str = "adaptive"
     desired_kl: float = 0.01
+    # rsl_rl's default clips each value update to +-clip_param around the old prediction: with returns of
+    # O(10-100) the critic then needs hundreds of iterations to fit, and a CPU budget's PPO steps follow
+    # an unfitted critic (measured: the `cpu` demo policy fell below the replay floor); off here
+    use_clipped_value_loss: bool = False
 
 
 @dataclass
@@ -84,6 +88,7 @@ class TrainConfig:
     env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
     action_mode: str = "absolute"  # env actions: absolute joint targets (paper) | residual on the reference joints
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
+    reward_scale: float = 0.1  # env reward x this for the learner: per-step rewards ~0.5, returns O(10)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 

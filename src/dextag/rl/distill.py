@@ -188,7 +188,7 @@ class ResidualTeacher:
     target, normalised over the ctrlrange. Limitation: the teacher's `last_action`/history inputs then
     hold absolute actions, which it did not see in training."""
 
-    def __init__(self, teacher, env, scale: float):
+    def __init__(self, teacher, env, scale):  # rad per unit action, scalar or (27,)
         self.teacher, self.env, self.scale = teacher, env, scale
 
     def __call__(self, obs: TensorDict) -> torch.Tensor:
@@ -452,9 +452,9 @@ def evaluate(run: Path, ids=None, refs_path: str | None = None, progress: bool =
         else:
             policy = load_policy(Path(cfg.teacher), env)[0]
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
-                from dextag.envs.tracking import TrackingEnvConfig
+                from dextag.envs.tracking import TrackingEnvConfig, residual_scales
 
-                policy = ResidualTeacher(policy, env, TrackingEnvConfig().residual_scale)
+                policy = ResidualTeacher(policy, env, residual_scales(TrackingEnvConfig()))
         comp = rollout_completion(env, policy)
         result[who] = {"mean_completion": float(torch.nanmean(comp)), "per_reference": dict(zip(env.refs.ids, comp.tolist()))}
     return result
@@ -502,9 +502,9 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
         if teacher is None:
             teacher = load_policy(Path(cfg.teacher), env)[0]
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
-                from dextag.envs.tracking import TrackingEnvConfig
+                from dextag.envs.tracking import TrackingEnvConfig, residual_scales
 
-                teacher = ResidualTeacher(teacher, env, TrackingEnvConfig().residual_scale)
+                teacher = ResidualTeacher(teacher, env, residual_scales(TrackingEnvConfig()))
     d = Distiller(env, teacher, copy.deepcopy(cfg), run)
     if resume:
         d.restore(run)

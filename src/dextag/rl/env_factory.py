@@ -8,6 +8,8 @@ demo's phase labels (`data.demo.PHASES`).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 
@@ -46,7 +48,9 @@ def pickup_lengths(path: str, ids: list[str], lengths: torch.Tensor, control_dt:
 def make_env(cfg, mode: str, ids: list[str] | None):
     """`TrackingEnv` for `cfg` (a `rl.config.TrainConfig`)."""
     from dextag.envs.reference import ReferenceSet
+    from dextag.envs.terminations import TerminationLimits
     from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+    from dextag.rl.budgets import curriculum_schedule
 
     refs = ReferenceSet.from_file(cfg.refs, ids=ids, device=cfg.device)
     if refs.object != cfg.object:
@@ -54,10 +58,14 @@ def make_env(cfg, mode: str, ids: list[str] | None):
                           f"found {refs.object!r}")
     if cfg.pickup_only:
         refs.lengths = pickup_lengths(cfg.refs, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
-    num_envs = cfg.resolved_budget().num_envs if mode == "train" else refs.num_refs
+    budget = cfg.resolved_budget()
+    num_envs = budget.num_envs if mode == "train" else refs.num_refs
+    limits = TerminationLimits()
+    limits = dataclasses.replace(limits, table_force_schedule=curriculum_schedule(limits.table_force_schedule, budget))
     # One backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch.
     backend = "warp" if str(cfg.device).startswith("cuda") else "cpu"
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
                                 seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode,
-                                backend=backend, rsi_frame0_fraction=cfg.frame0_fraction)
+                                backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
+                                reward_scale=cfg.reward_scale, terminations=limits)
     return TrackingEnv(env_cfg, refs)
