@@ -20,23 +20,23 @@ passive damping effort / (0.6 x velocity limit) caps the free-running joint spee
 phalanx. Measured (64 worlds x 10 s, targets re-drawn every 0.5 s and approached linearly): max
 hand-object penetration 3.3 mm with the hammer.
 
-Jumping targets (re-drawn every 0.5 s, no ramp) reach 5.2 mm (pen) and 7.2 mm (hammer): the fingertip
-closes at up to ~1.25 m/s (several joints at their damping-capped speed plus the arm), ~6 mm per 5 ms step
-before the first contact is even detected, and implicitfast treats joint damping and servo kv implicitly
-(dt x D ~ the joint inertia) while the contact solver sees only M, so the first contact step arrests only
-about half of that speed. Measured (hammer, jump, 64 worlds x 10 s; `results/assets_random_pd_jump.txt`),
-no contact-side change suffices: solimp (0.99, 0.999) 6.4 mm; solref damping ratio 0.5 (4 x stiffer) 5.7 mm;
-direct solref with b = 300-400 1/s unstable (18-43 mm); the `discrete` integrator 7.8 mm (5.8 mm with solref
-0.005); speed_fraction 0.3 5.4 mm (more damping = less effective contacts); a 2 mm contact margin 5.8 mm
-(4.5-5.7 mm with speed_fraction 0.3-0.5) but it holds objects 2 mm off the pads, which blanks the
-penetration-based tactile sensor. What works is smoothing the command: `command_tau` = 0.1 s (filterexact)
-on every arm AND hand actuator: 4.3-4.6 mm hammer, 4.4 mm pen (two seeds); 0.07 s: 4.9-5.5 mm; 0.05 s:
-5.7 mm; arm only: 6.0-6.3 mm; hand only: 7.1 mm. The real robot never steps its setpoint either
-(`deploy.safety` rate-limits commands to 0.5 x the URDF velocities). Cost: a command reaches the servo with
-a 0.1 s lag (5 control steps at 50 Hz): in `tests/envs/test_envs_replay.py` the open-loop replay's
-hand_joints reward drops from 0.826 to 0.719 (0.752 with 0.05 s), below that test's 0.8. Hence
-`command_tau` defaults to 0 (the servo as before) until the env owners accept the lag; the slow random-PD
-test checks jumping targets with `SceneConfig.filtered()` (both filters at 0.1 s).
+Jumping targets (re-drawn every 0.5 s, no ramp) reach 5.8-6.4 mm (pen) and 6.4-7.7 mm (hammer): the
+fingertip closes at up to ~1.25 m/s (several joints at their damping-capped speed plus the arm), ~6 mm per
+5 ms step before the first contact is even detected, and implicitfast treats joint damping and servo kv
+implicitly (dt x D ~ the joint inertia) while the contact solver sees only M, so the first contact step
+arrests only about half of that speed. Measured on the hammer (jump, 64 worlds x 10 s, seed 0, 6.4 mm as
+is; `results/assets_random_pd_jump.txt`), no contact-side change suffices: solimp (0.99, 0.999) 6.5 mm;
+solref damping ratio 0.5 (4 x stiffer) 6.2 mm; direct solref with b = 300-400 1/s is unstable (> 18 mm);
+the `discrete` integrator 7.4 mm; speed_fraction 0.3 6.5 mm (more damping = less effective contacts); a
+2 mm contact margin 5.3 mm, and it holds objects 2 mm off the pads, which blanks the penetration-based
+tactile sensor. What works is smoothing the command: `command_tau` = 0.1 s (filterexact) on every arm AND
+hand actuator: 4.3-4.6 mm hammer, 4.4 mm pen (seeds 0, 1); 0.07 s: 5.5 mm; 0.05 s: 5.2 mm; arm only:
+6.0 mm; hand only: 6.1 mm. The real robot never steps its setpoint either (`deploy.safety` rate-limits
+commands to 0.5 x the URDF velocities). Cost: a command reaches the servo with a 0.1 s lag (5 control
+steps at 50 Hz): in `tests/envs/test_envs_replay.py` the open-loop replay's hand_joints reward drops from
+0.826 to 0.719 (0.752 with 0.05 s on the hand), below that test's 0.8. Hence `command_tau` defaults to 0
+(the servo as before) until the env owners accept the lag; the slow random-PD test checks jumping targets
+with `SceneConfig.filtered()` (both filters at 0.1 s).
 """
 
 from __future__ import annotations
