@@ -41,12 +41,38 @@ def test_replay_runs_and_measures_errors(clean_pen):
     assert r.within[: int(demo.fps)].all()  # still on the table during the first second of the approach
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="physical consistency not reached: in the replay the object slips out of the pickup "
-                          "grasp (see the QA report's replay section)", strict=False)
-def test_physical_consistency_clean_demos(clean_pen, clean_hammer):
+def test_qa_report_shows_and_flags_the_replay(clean_hammer, tmp_path):
+    path, _ = clean_hammer
+    out = tmp_path / "qa_replay"
+    assert dextag(["data", "qa", str(path), "--out", str(out), "--plots", "0", "--replay", "2"]) == 0
+    summary = json.loads((out / "qa.json").read_text())
+    assert len(summary["replay"]) == 2
+    report = (out / "report.md").read_text()
+    assert "## Physics replay" in report and (out / "replay.png").exists()
+    for demo_id, r in summary["replay"].items():
+        assert 0.0 <= r["share"] <= 1.0 and r["passed"] == (r["share"] >= 0.8)
+        flagged = any("physics replay" in f for f in summary["flagged"].get(demo_id, []))
+        assert flagged == (not r["passed"])
+
+
+def _replay_pass_share(tmp_path, obj: str, n: int = 10, seed: int = 1) -> float:
+    from dextag.synth.generate import SynthConfig, synthesize_dataset
     from dextag.synth.replay import replay
 
-    for path, _ in (clean_pen, clean_hammer):
-        passed = [replay(d).passed for d in open_dataset(path)]
-        assert np.mean(passed) >= 0.7
+    out = tmp_path / f"{obj}.h5"
+    synthesize_dataset(obj, n, "clean", seed, out, tmp_path / "raw", SynthConfig(demonstrators=1), progress=False)
+    return float(np.mean([replay(d).passed for d in open_dataset(out)]))
+
+
+@pytest.mark.slow
+def test_physical_consistency_clean_pen(tmp_path):
+    # issue 4: >= 70 % of clean demos keep the object within 58 mm / 43.7 deg on >= 80 % of frames (measured 0.8)
+    assert _replay_pass_share(tmp_path, "pen") >= 0.7
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="hammer: the thumb of the palm-down pickup often cannot reach its opposing contact, the "
+                          "0.45 kg hammer slips or turns in the grasp (4/10 clean demos pass, see "
+                          "results/replay_human_clean.md)", strict=False)
+def test_physical_consistency_clean_hammer(tmp_path):
+    assert _replay_pass_share(tmp_path, "hammer") >= 0.7

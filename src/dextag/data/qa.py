@@ -286,13 +286,16 @@ def _markdown(summary: dict, stats: list[dict], plots: list[str]) -> str:
     if summary["replay"]:
         shares = [r["share"] for r in summary["replay"].values()]
         lines += ["", "## Physics replay", "",
-                  f"{len(shares)} demos replayed (human hand mocap + servos, object free): "
+                  f"{len(shares)} demos replayed on their synthetic ground truth (`synth.replay`: the human hand's "
+                  "palm welded to the recorded wrist pose, finger servos on the recorded joints plus a grip squeeze, "
+                  "object free): "
                   f"{100 * summary['replay_pass_share']:.0f} % of demos keep the object within 58 mm / 43.7 deg on "
                   f">= 80 % of frames; share of frames within: min {min(shares):.2f}, median {np.median(shares):.2f}, "
                   f"max {max(shares):.2f}.", "",
-                  "| demo | share within | median pos err (mm) | median rot err (deg) |", "|---|---|---|---|"]
+                  "| demo | share within | median pos err (mm) | median rot err (deg) | passed |", "|---|---|---|---|---|"]
         for k, r in summary["replay"].items():
-            lines.append(f"| {k} | {r['share']:.2f} | {r['pos_err_median_mm']:.0f} | {r['rot_err_median_deg']:.0f} |")
+            lines.append(f"| {k} | {r['share']:.2f} | {r['pos_err_median_mm']:.0f} | {r['rot_err_median_deg']:.0f} | "
+                         f"{'yes' if r['passed'] else '**no** (flagged)'} |")
     lines += ["", "## Per demo", "", "| demo | frames | geom miss | tactile miss | penetration mm | flags |",
               "|---|---|---|---|---|---|"]
     for s in stats:
