@@ -1,9 +1,12 @@
 """Physical-consistency replay of a synthetic demo in MuJoCo.
 
-The demonstrator's hand (`human_hand.build_human_spec`, palm as a mocap body) is driven along the recorded
-motion: the palm follows the true wrist pose (interpolated every physics step), the 20 finger joints are
-position servos on the true joint angles (human-strength gains). The object starts at its recorded pose and
-is free; the table is a plane at z = 0. Per frame the object's position and rotation error against the
+The demonstrator's hand (`human_hand.build_human_spec`) is driven along the recorded motion: the palm is a
+free body welded to a mocap target that follows the true wrist pose (interpolated every physics step; a
+mocap body itself has no velocity, so friction of a mocap-carried hand cannot carry an object), the 20
+finger joints are position servos on the true joint angles (human-strength gains) plus a grip squeeze of
+the held fingers (`squeeze_offsets`). The object starts at its recorded pose and is free; the table is a
+plane at z = 0. MuJoCo's noslip post-solver is on: without it the soft friction cones let held objects
+creep out of the grasp (10 clean pen demos, seed 1: 8 pass with it, 0 without). Per frame the object's position and rotation error against the
 recorded object pose is measured (rotation about a symmetric object's axis ignored), and a demo passes
 when at least `min_frame_share` of its frames are within the paper's termination limits
 (`OBJECT_POS_LIMIT`, `OBJECT_ROT_LIMIT_DEG`).
@@ -37,8 +40,9 @@ class ReplayConfig:
     squeeze: float = 0.04  # rad: held fingers are commanded this far past the recorded angles, into the object
     squeeze_ramp: float = 0.15  # s: a finger's squeeze builds up over this time once its pad touches the object
     palm_solref: tuple[float, float] = (0.004, 1.0)  # weld of the palm to its mocap target (the recorded wrist)
-    noslip_iterations: int = 10  # MuJoCo's post-solver that removes the soft-friction creep (grasps slip without)
-    contact_solref: tuple[float, float] = (0.004, 1.0)  # hand-object: stiff enough for a 15 g pen (see below)
+    noslip_iterations: int = 10  # MuJoCo's post-solver that removes the soft-friction creep
+    contact_solref: tuple[float, float] = (0.004, 1.0)  # hand-object; MuJoCo's default-like (0.02, 1) lets the
+    # servo-pressed pads sink several mm into a 15 g pen (softness scales with the light object's mass)
     contact_solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
     squeeze_normal: float = 0.5  # weight of the pad's inward normal vs the direction to the other held pads
 
