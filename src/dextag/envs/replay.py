@@ -23,41 +23,34 @@ def replay(env) -> dict:
     """Run every env's reference once (env in eval mode, num_envs >= references). Returns a summary dict.
 
     Keys: `completion` {ref_id: float}, `mean_completion`, `termination` {reason: count}, `reward`
-    {term: mean per step over the episodes}, `steps`.
+    {term: mean per step over the episodes}, `steps`. The loop is `eval.rollout.rollout` with the
+    reference action; the per-term reward means are collected on each step.
     """
+    from dextag.eval.rollout import rollout
+
     if env.cfg.mode != "eval":
         raise DextagError("replay: expected an env in eval mode, found mode " + repr(env.cfg.mode))
     m = env.refs.num_refs
-    if env.num_envs < m:
-        raise DextagError(f"replay: expected num_envs >= {m} references, found {env.num_envs}")
-    env.reset()
-    active = torch.ones(env.num_envs, dtype=torch.bool)
-    active[m:] = False  # envs beyond the references replay duplicates; only the first M count
-    reward_sums: dict[str, float] = {}
-    reward_steps = 0
-    reasons: dict[str, int] = {}
-    steps = 0
-    while active.any() and steps <= env.max_episode_length + 1:
-        before = active.clone()
-        _, _, done, extras = env.step(env.reference_action())
-        steps += 1
-        terms = env.last_reward_terms
-        n = int(before.sum())
-        for k, v in terms.items():
-            reward_sums[k] = reward_sums.get(k, 0.0) + float(v[before].sum())
-        reward_steps += n
-        for k, v in env.last_terminations.items():
-            reasons[k] = reasons.get(k, 0) + int((v & done & before).sum())
-        active &= ~done
-    comp = env.reference_completion()
-    out = {
-        "completion": {rid: float(c) for rid, c in zip(env.refs.ids, comp.tolist())},
+    sums: dict[str, float] = {}
+    count = [0]
+    running = torch.arange(env.num_envs) < m  # envs beyond the references replay duplicates; only the first M count
+
+    def add_terms(env, still_running):  # terms of the step just taken, over the envs that ran it
+        nonlocal running
+        for k, v in env.last_reward_terms.items():
+            sums[k] = sums.get(k, 0.0) + float(v.cpu()[running].sum())
+        count[0] += int(running.sum())
+        running = still_running.clone()
+
+    result = rollout(env, lambda obs: env.reference_action(), on_step=add_terms)
+    comp = torch.as_tensor(result.completion)
+    return {
+        "completion": {rid: float(c) for rid, c in zip(result.ids, comp.tolist())},
         "mean_completion": float(torch.nanmean(comp)) if m else math.nan,
-        "termination": reasons,
-        "reward": {k: v / max(reward_steps, 1) for k, v in reward_sums.items()},
-        "steps": steps,
+        "termination": result.termination,
+        "reward": {k: v / max(count[0], 1) for k, v in sums.items()},
+        "steps": int(result.steps.max()) if m else 0,
     }
-    return out
 
 
 @dataclass
