@@ -35,7 +35,10 @@ def _env():
 
 
 def _start(run: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "dextag.cli", "train", *ARGS, "--out", str(run)], env=_env(),
+    # 10 ms per env step (0.24 s per iteration): the run cannot finish between the test seeing its third
+    # progress row and the signal, even on a loaded machine (it did at full toy speed under CI load)
+    env = {**_env(), "DEXTAG_TOY_STEP_SLEEP_S": "0.01"}
+    return subprocess.Popen([sys.executable, "-m", "dextag.cli", "train", *ARGS, "--out", str(run)], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 

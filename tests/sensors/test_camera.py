@@ -119,4 +119,6 @@ def test_depth_rendering_gives_the_ray_cast_distances(scene):
     cast = cam.cast_data(data)[0]
     both = (rendered > 0) & (cast > 0) & (cast <= cam.cfg.far)
     assert both.sum() > 100
-    np.testing.assert_allclose(rendered[both], cast[both], atol=1e-4)
+    # a depth buffer's resolution falls with distance squared: with the wedge adapter the camera sees the table
+    # up to ~0.5 m away, where 24-bit depth steps are ~1-2 mm (measured max relative difference 0.42 %)
+    np.testing.assert_allclose(rendered[both], cast[both], atol=1e-4, rtol=5e-3)
