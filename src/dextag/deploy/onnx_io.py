@@ -10,7 +10,7 @@ Manifest (`MANIFEST_SCHEMA_VERSION` = 1):
 - `outputs`: [{`name` "actions", `shape` [−1, 27]}];
 - `joint_names` (27: xArm7 joint1..7, WUJI hand 20, MJCF order) and `action_space`:
   {`type` "normalised_joint_targets", `ctrl_low`, `ctrl_high`} (rad; target = low + (a+1)/2·(high−low)),
-  or for a teacher trained in residual mode `type` "residual_joint_targets" + `residual_scale`
+  or for a teacher trained in residual mode `type` "residual_joint_targets" + `residual_scale` (27 values, rad per unit action: arm, then hand)
   (target = reference joints of the next frame + scale·a);
 - `control_rate_hz`, `future_offsets` (frames ahead of the current one), `points_frame`, `camera`
   (the wrist-camera config the student was trained with); observation normalisation is inside the model.
