@@ -12,16 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
-import os
-import time
-
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from dextag.envs.obs import group_shape, obs_spec
-
-STEP_SLEEP_S = float(os.environ.get("DEXTAG_TOY_STEP_SLEEP_S", "0"))
 
 N_ACT = 27
 
@@ -109,8 +104,6 @@ class ToyTrackingEnv(VecEnv):
         return TensorDict({"policy": policy, "future": future, "critic": critic}, batch_size=[n])
 
     def step(self, actions: torch.Tensor):
-        if STEP_SLEEP_S:  # interrupt tests: a run must still be going when the signal arrives
-            time.sleep(STEP_SLEEP_S)
         a = actions.clamp(-1, 1)
         self.pos = self.pos + 0.1 * a[:, :3]
         self.last_action = a

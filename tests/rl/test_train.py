@@ -35,10 +35,10 @@ def _env():
 
 
 def _start(run: Path) -> subprocess.Popen:
-    # 10 ms per env step (0.24 s per iteration): the run cannot finish between the test seeing its third
-    # progress row and the signal, even on a loaded machine (it did at full toy speed under CI load)
-    env = {**_env(), "DEXTAG_TOY_STEP_SLEEP_S": "0.01"}
-    return subprocess.Popen([sys.executable, "-m", "dextag.cli", "train", *ARGS, "--out", str(run)], env=env,
+    # a shell without job control (`make test &`, nohup) starts children with SIGINT ignored, and Python keeps an
+    # ignored SIGINT: restore the default so Ctrl-C reaches the run however the test suite was started
+    return subprocess.Popen([sys.executable, "-m", "dextag.cli", "train", *ARGS, "--out", str(run)], env=_env(),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
