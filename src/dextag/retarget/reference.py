@@ -5,14 +5,14 @@ per demo from the extended hand: the 95th percentile of the middle fingertip's d
 then solved by batched damped least squares (`retarget.ik.solve_hand`, pinch-preserving thumb-finger
 terms) in two passes: pass 1 from the mid posture, pass 2 warm-started from pass 1 and pulled toward its
 moving average (temporal smoothness). Arm: the palm (`right_palm_link`) must sit at the wrist pose;
-`solve_arm` from the home posture, then a smoothing pass; frames whose palm error exceeds the tolerances
-are reported unreachable. Base placement and the flange->palm adapter come from engineer B's
+`retarget_arm_batch` tracks several IK branches from frame 0 through time (all demos of a batch at once) and
+keeps the best; frames whose palm error exceeds the tolerances are reported unreachable. Base placement and the flange->palm adapter come from engineer B's
 `assets.scene.SceneConfig` / `assets.xarm7.adapter_transform`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -102,7 +102,7 @@ def retarget_hand(fingertip_pos: np.ndarray, chain: HandChain, cfg: RetargetConf
     targets = torch.as_tensor(fingertip_pos, dtype=dt) * scale
     q0 = ch.mid().expand(len(targets), 20).clone()
     q1, _ = solve_hand(ch, targets, q0, cfg=cfg.hand_ik)
-    smooth_cfg = HandIKConfig(**{**cfg.hand_ik.__dict__, "reg": cfg.hand_smooth_reg, "iters": max(cfg.hand_ik.iters // 2, 4)})
+    smooth_cfg = replace(cfg.hand_ik, reg=cfg.hand_smooth_reg, iters=max(cfg.hand_ik.iters // 2, 4))
     q2, res = solve_hand(ch, targets, q1, q_ref=moving_average(q1, cfg.smooth_window), cfg=smooth_cfg)
     return q2, res, targets, scale
 
@@ -147,10 +147,10 @@ def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray]
     # 1. start postures: (B*S) solves of frame 0, converged
     p0 = pos[:, 0].repeat_interleave(n_seed, 0)
     r0 = rot[:, 0].repeat_interleave(n_seed, 0)
-    start = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": 2 * cfg.arm_ik.iters})
+    start = replace(cfg.arm_ik, iters=2 * cfg.arm_ik.iters)
     q, _, _ = solve_arm(arm, p0, r0, seeds.repeat(n_demo, 1), cfg=start)
     # 2. track every branch through time
-    track = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": cfg.arm_track_iters, "reg": cfg.arm_track_reg})
+    track = replace(cfg.arm_ik, iters=cfg.arm_track_iters, reg=cfg.arm_track_reg)
     qs = torch.empty(n_demo * n_seed, t_max, 7, dtype=F64)
     q_start = q.clone()
     for t in range(t_max):
@@ -170,7 +170,7 @@ def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray]
     travel = ((qs[:, :, 1:] - qs[:, :, :-1]).abs().sum(-1) * valid[:, None, 1:]).sum(-1)
     best = (n_bad + travel / (1.0 + travel.max())).argmin(1)  # fewest unreachable frames, then least travel
     out = []
-    smooth = ArmIKConfig(**{**cfg.arm_ik.__dict__, "iters": max(cfg.arm_ik.iters // 3, 5)})
+    smooth = replace(cfg.arm_ik, iters=max(cfg.arm_ik.iters // 3, 5))
     for i, n in enumerate(lengths):
         q1 = qs[i, best[i], :n]
         q2, pe2, re2 = solve_arm(arm, pos[i, :n], rot[i, :n], q1, q_ref=moving_average(q1, cfg.smooth_window),
