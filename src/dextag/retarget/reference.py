@@ -6,8 +6,8 @@ then solved by batched damped least squares (`retarget.ik.solve_hand`, pinch-pre
 terms) in two passes: pass 1 from the mid posture, pass 2 warm-started from pass 1 and pulled toward its
 moving average (temporal smoothness). Arm: the palm (`right_palm_link`) must sit at the wrist pose;
 `retarget_arm_batch` tracks several IK branches from frame 0 through time (all demos of a batch at once) and
-keeps the best; frames whose palm error exceeds the tolerances are reported unreachable. Base placement and the flange->palm adapter come from engineer B's
-`assets.scene.SceneConfig` / `assets.xarm7.adapter_transform`.
+keeps the best; frames whose palm error exceeds the tolerances are reported unreachable. Base placement
+and the flange->palm adapter come from `assets.scene.SceneConfig` / `assets.xarm7.adapter_transform`.
 """
 
 from __future__ import annotations
