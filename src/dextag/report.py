@@ -23,19 +23,39 @@ def _pct(x) -> str:
     return "–" if x is None else f"{100 * x:.1f}"
 
 
+def _per_reference(data: dict) -> list[str]:
+    """Per-reference completion and what ended each episode, teacher next to the replay floor."""
+    floor = {r["ref"]: r for r in data.get("replay_floor", {}).get("per_reference", [])}
+    rows = data.get("per_reference", [])
+    if not rows:
+        return []
+    lines = ["", "| reference | teacher (%) | teacher ended by | replay floor (%) | floor ended by |", "|---|---|---|---|---|"]
+    for r in rows:
+        f = floor.get(r["ref"], {})
+        lines.append(f"| {r['ref']} | {_pct(r['completion'])} | {r.get('ended_by', '–')} | {_pct(f.get('completion'))} | "
+                     f"{f.get('ended_by', '–')} |")
+    lines += ["", "Ended by: `object_pos`: the simulated object was more than 58 mm from the reference's (in a pickup "
+              "task, the reference lifted it and the simulated one stayed on the table); `object_rot`: turned more than "
+              "43.7 deg away; `fingertip`: a fingertip beyond its limit; `table_force`: the hand pressed on the table "
+              "harder than 50 N; `end`: the reference ran out."]
+    return lines
+
+
 def _eval_table(run: Path) -> list[str]:
     """Teacher rows from `dextag eval` (`train/eval/<split>.json`), student rows from `dextag distill --eval`."""
     lines = ["| policy | references | completion (%) | Obj | Hand | open-loop replay floor (%) |",
              "|---|---|---|---|---|---|"]
-    verdicts = []
+    verdicts: list[str] = []
     for path in sorted((run / "train" / "eval").glob("*.json")):
         data = json.loads(path.read_text())
+        per_reference = _per_reference(data)
         summ, floor = data["summary"], data.get("replay_floor", {}).get("summary", {})
         if "completion" in floor:
             diff = 100 * (summ["completion"]["mean"] - floor["completion"]["mean"])
             verdicts.append(f"On the {data.get('split')} references the teacher is {abs(diff):.1f} points "
                             f"{'above' if diff > 0 else 'below'} the open-loop replay floor"
                             f"{'.' if diff > 0 else ': at this budget it has not learned to beat pure kinematics.'}")
+        verdicts += per_reference
         lines.append(f"| teacher ({data.get('variant')}, {data.get('task')}) | {data.get('references')} {data.get('split')} | "
                      f"{_pct(summ['completion']['mean'])} ± {_pct(summ['completion']['std'])} | "
                      f"{summ['obj']['mean']:.3f} | {summ['hand']['mean']:.3f} | "

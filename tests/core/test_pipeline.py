@@ -42,7 +42,9 @@ def test_report_lists_stages_results_and_figures(tmp_path):
     (tmp_path / "train" / "eval").mkdir(parents=True)
     (tmp_path / "train" / "eval" / "train.json").write_text(json.dumps(
         {"split": "train", "task": "pen-pickup", "variant": "full", "references": 4, "summary": summary,
-         "replay_floor": {"summary": {**summary, "completion": stat(0.2, 0.0)}}}))
+         "per_reference": [{"ref": "a", "completion": 0.5, "ended_by": "object_pos"}],
+         "replay_floor": {"summary": {**summary, "completion": stat(0.2, 0.0)},
+                          "per_reference": [{"ref": "a", "completion": 0.2, "ended_by": "fingertip"}]}}))
     (tmp_path / "student").mkdir()
     (tmp_path / "student" / "eval_all.json").write_text(json.dumps(
         {"teacher": {"mean_completion": 0.4, "per_reference": {"a": 0.4}},
@@ -53,6 +55,7 @@ def test_report_lists_stages_results_and_figures(tmp_path):
     assert "| synth | done | 1.5 |" in text
     assert "| teacher (full, pen-pickup) | 4 train | 50.0 ± 10.0 | 1.000 | 2.000 | 20.0 |" in text
     assert "| student, object-only terminations | 1 | 30.0 | – | – | – |" in text
+    assert "| a | 50.0 | object_pos | 20.0 | fingertip |" in text  # per reference: what ended each episode
     assert "![scene](scene.png)" in text
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and 'src="scene.png"' in html
