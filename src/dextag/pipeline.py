@@ -27,14 +27,16 @@ class DemoConfig:
 
     out: Path = Path("runs/demo")
     """Folder for every output of the demo."""
-    object: str = "pen"
-    """Object of the synthetic demonstrations."""
+    object: str = "hammer"
+    """Object of the synthetic demonstrations. Hammer by default: at this budget its teacher learns to keep the
+    hand off the table and the fingertips within their limits (measured 70.0 vs 66.1 % replay floor, seed 0);
+    on the pen it stays within a point of the floor (results/README.md)."""
     n_demos: int = 12
     """Synthetic demonstrations to generate."""
     noise: str = "paper"
     """Measurement-noise level of the synthetic glove, tracker and pose estimator."""
-    train_task: str = "pen-pickup"
-    """Task the teacher is trained on (the short-horizon pickup task fits a CPU budget)."""
+    train_task: str | None = None
+    """Task the teacher is trained on; default `<object>-pickup` (the short-horizon pickup task fits a CPU budget)."""
     train_budget: str = "49152"
     """PPO budget: a preset (smoke|cpu|gpu|paper) or env steps; 49152 = 16 iterations of 128 envs × 24 steps."""
     action_mode: str = "residual"
@@ -78,7 +80,7 @@ def stages(cfg: DemoConfig) -> list[Stage]:
         Stage("scene", "scene picture with tactile points",
               ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], [s(o / "scene.png")]),
         Stage("train", "tactile-guided teacher (PPO)",
-              ["train", "--task", cfg.train_task, "--refs", s(refs), "--budget", cfg.train_budget,
+              ["train", "--task", cfg.train_task or f"{cfg.object}-pickup", "--refs", s(refs), "--budget", cfg.train_budget,
                "--action-mode", cfg.action_mode, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
               [s(train)]),
         Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "3"],
