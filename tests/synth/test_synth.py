@@ -76,3 +76,32 @@ def test_synth_cli_rejects_bad_input(tmp_path, capsys):
     assert dextag(["data", "synth", "--object", "pen", "--n", "0", "--out", str(tmp_path / "x.h5")]) == 2
     assert "expected a positive number" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_pickup_grasp_on_the_table_keeps_the_pads_above_it():
+    # synthesize_grasp(table=...): the hammer resting on the table, palm down; every pad centre clears the table
+    import torch
+
+    from dextag.assets.objects import get_object
+    from dextag.synth.grasp import HandGeometry, synthesize_grasp
+    from dextag.synth.human_hand import HumanHand, HumanHandParams
+    from dextag.synth.object_geom import ObjectGeom
+    from dextag.synth.script import PLANS, DemoScripter, _palm_down_rot
+
+    torch.set_num_threads(1)
+    hand = HumanHand.build(HumanHandParams())
+    obj = ObjectGeom.from_spec("hammer", get_object("hammer"))
+    s = DemoScripter(hand, obj, 50.0, np.random.default_rng(0))
+    o_pos, o_rot = s._rest_pose(np.zeros(2), np.pi / 2)
+    w_rot = _palm_down_rot(o_rot @ obj.handle_axis, torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64))
+    template = PLANS["hammer"].pickup
+    for table in (None, (o_rot[2], float(o_pos[2]))):
+        g = synthesize_grasp(hand, HandGeometry.of(hand), obj, template, w_rot.T @ o_rot, np.random.default_rng(0),
+                             n_candidates=10, table=table)
+        w_r = o_rot @ g.obj_rot.T
+        w_p = o_pos - w_r @ g.obj_pos
+        pad_z = (w_p + hand.pad_chain.fk(g.q[None]).tip_pos[0] @ w_r.T)[list(template.contact_fingers), 2]
+        if table is None:
+            assert float(pad_z.min()) < hand.pad_radius  # the table-free grasp puts a pad centre under the table
+        else:
+            assert float(pad_z.min()) >= hand.pad_radius - 0.0005 and g.penetration <= 0.003

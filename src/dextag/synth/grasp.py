@@ -243,10 +243,29 @@ def _oppose_thumb(u: Tensor, along: Tensor, axis: Tensor, others: list[int]) -> 
     return u, along
 
 
+def _raise_above_table(u: Tensor, up: Tensor, axis: Tensor, min_up: Tensor) -> Tensor:
+    """Contact directions u (n,5,3, unit, perpendicular to the handle axis (n,3)) turned about the axis toward
+    world `up` (n,3) where u . up < min_up (n,1); each keeps its side of the handle."""
+    v = up - (up * axis).sum(-1, keepdim=True) * axis
+    v = v / v.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    c = (u * v[:, None]).sum(-1)  # (n,5) cosine to up
+    side = u - c[..., None] * v[:, None]
+    side = side / side.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    m = min_up.clamp(-1.0, 1.0).expand_as(c)
+    raised = m[..., None] * v[:, None] + (1 - m * m).clamp_min(0.0).sqrt()[..., None] * side
+    return torch.where((c < m)[..., None], raised, u)
+
+
 def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, template: GraspTemplate,
                      obj_rot_palm: Tensor, rng: np.random.Generator, n_candidates: int = 16,
-                     max_penetration: float = 0.0025, refine_rounds: int = 3) -> Grasp:
-    """Solve `template` on `obj` for a nominal object rotation in the palm frame `obj_rot_palm` (3,3)."""
+                     max_penetration: float = 0.0025, refine_rounds: int = 3,
+                     table: tuple[Tensor, float] | None = None, table_clearance: float = 0.001) -> Grasp:
+    """Solve `template` on `obj` for a nominal object rotation in the palm frame `obj_rot_palm` (3,3).
+
+    `table` = (world up in the object frame (3,), object-origin height above the table, m): the grasp is formed
+    on an object resting on the table (a pickup). Contact directions are then raised about the handle axis
+    until each pad centre clears the table by `table_clearance`, and the IK keeps the whole hand above it, so
+    the recorded pickup grasp is one a hand can close around the resting object."""
     s = hand.params.scale
     q_nom = posture(template.posture)
     pad_nom = hand.pad_chain.fk(q_nom[None]).tip_pos[0]  # (5,3)
@@ -283,6 +302,12 @@ def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, templ
     others = [f for f in contact if f != 0]
     if template.oppose_thumb and 0 in contact and others:
         u, along = _oppose_thumb(u, along, axis_palm, others)
+    if table is not None:
+        up_o, h0 = table
+        pn = (rots @ up_o.to(torch.float64)[:, None]).squeeze(-1)  # (n,3) world up in the palm frame
+        h_c = (pn * (centers - obj_pos)).sum(-1) + h0  # handle axis height above the table at the grasp centre
+        u = _raise_above_table(u, pn, axis_palm, ((hand.pad_radius + table_clearance - h_c)
+                                                  / (obj.handle_radius + hand.pad_radius))[:, None])
     guess = centers[:, None] + along * axis_palm[:, None] + (obj.handle_radius + hand.pad_radius) * u
     guess_obj = ((guess - obj_pos[:, None]) @ rots)  # to the object frame
     target_obj = _project_to_offset(obj, guess_obj, hand.pad_radius - template.squeeze)
@@ -305,7 +330,8 @@ def synthesize_grasp(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, templ
         centers = centers + shift
         obj_pos = obj_pos + shift
         targets = targets + shift[:, None]
-        q, res = contact_ik(hand, geom, obj, q, obj_pos, rots, targets, cmask)
+        plane = None if table is None else (pn, h0 - (pn * obj_pos).sum(-1))
+        q, res = contact_ik(hand, geom, obj, q, obj_pos, rots, targets, cmask, plane=plane)
     eye = torch.eye(3, dtype=torch.float64).expand(n, 3, 3)
     cap_gap, palm_gap = hand_object_gaps(hand, geom, obj, q, torch.zeros(n, 3, dtype=torch.float64), eye,
                                          obj_pos, rots)

@@ -19,7 +19,7 @@ import torch
 
 from dextag.geometry import axis_angle_to_quat, mat_to_quat, quat_to_mat
 from dextag.synth.grasp import (Grasp, GraspTemplate, HandGeometry, _project_to_offset, _rot_between, _sdf_and_normal,
-                                contact_ik,
+                                contact_ik, finger_contact_gap,
                                 hand_object_gaps, release_penetrating,
                                 posture, synthesize_grasp)
 from dextag.synth.human_hand import HumanHand
@@ -40,6 +40,7 @@ class ObjectPlan:
     # the pickup grasp holds it; the task's reorientation is then done by the wrist, not by sliding fingers)
     functional_roll: float  # rad about that axis
     motion: str  # "write" | "swing" | "stir" | "scoop" | "pour"
+    pickup_on_table: bool = False  # the pickup grasp is synthesized with the table (contacts the pads can reach)
 
 
 PLANS: dict[str, ObjectPlan] = {
@@ -149,18 +150,46 @@ class DemoScripter:
         z = self.obj.rest_height(quat, self.samples) + 0.0005
         return torch.tensor([xy[0], xy[1], z], dtype=F64), quat_to_mat(quat)
 
-    def _grasp(self, template: GraspTemplate, rot_palm: Tensor) -> Grasp:
-        return synthesize_grasp(self.hand, self.geom, self.obj, template, rot_palm, self.rng, n_candidates=10)
+    def _grasp(self, template: GraspTemplate, rot_palm: Tensor, table: tuple[Tensor, float] | None = None) -> Grasp:
+        return synthesize_grasp(self.hand, self.geom, self.obj, template, rot_palm, self.rng, n_candidates=10,
+                                table=table)
 
-    def _preshape(self, g: Grasp, opening: float = 0.018) -> Tensor:
-        """Joints with the held pads backed off `opening` m from their targets (for closing and releasing)."""
+    def _preshape(self, g: Grasp, opening: float = 0.018, on_table: bool = False) -> Tensor:
+        """Joints with the held pads backed off `opening` m from their targets (for closing and releasing).
+
+        `on_table`: the grasp closes on an object resting on the table (a pickup). The held fingers then open
+        along the joint-space line toward the `open` posture, by the smallest step that clears every held pad
+        by `opening` with no hand part deeper than 2.5 mm in the object along the way (else the Cartesian
+        back-off below). Cartesian back-off targets can be out of reach there (a thumb under the handle's equator
+        would have to back off into the table): the IK then hooks the finger against its joint limits, and
+        closing from there sweeps it through the object."""
         held = torch.zeros(1, 5, dtype=torch.bool)
         held[0, list(g.template.contact_fingers)] = True
+        q_open = posture("open")
+        if on_table:
+            fingers = list(g.template.contact_fingers)
+            alphas = torch.tensor([0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0], dtype=F64)
+            path = torch.linspace(0.25, 1.0, 4, dtype=F64)  # points on the closing line, as fractions of alpha
+            frac = (alphas[:, None] * path[None]).reshape(-1)  # (A*4,)
+            mask = torch.zeros(20, dtype=F64)
+            for f in fingers:
+                mask[4 * f:4 * f + 4] = 1.0
+            qs = g.q[None] + frac[:, None] * mask * (q_open - g.q)[None]
+            m = len(qs)
+            cap_gap, _ = hand_object_gaps(self.hand, self.geom, self.obj, qs, torch.zeros(m, 3, dtype=F64),
+                                          torch.eye(3, dtype=F64).expand(m, 3, 3), g.obj_pos.expand(m, 3),
+                                          g.obj_rot.expand(m, 3, 3))
+            per, _ = finger_contact_gap(self.geom, cap_gap, torch.ones(m, 1, dtype=F64))
+            per = per.reshape(len(alphas), len(path), 5)
+            clear = (per[:, -1, fingers] >= opening).all(1)  # the preshape itself clears every held pad
+            clean = (cap_gap.amin(1).reshape(len(alphas), len(path)) >= -0.0025).all(1)  # closing sweeps nothing
+            ok = (clear & clean).nonzero()
+            if len(ok):
+                return qs.reshape(len(alphas), len(path), 20)[int(ok[0]), -1]
         pad = self.hand.pad_chain.fk(g.q[None]).tip_pos[0]
         center = g.obj_pos + g.obj_rot @ self.obj.handle_center
         away = pad - center
         away = away / away.norm(dim=-1, keepdim=True)
-        q_open = posture("open")
         q0 = 0.5 * (g.q + q_open)
         q, _ = contact_ik(self.hand, self.geom, self.obj, q0[None], g.obj_pos[None], g.obj_rot[None],
                           (pad + opening * away)[None], held, iters=6)
@@ -186,7 +215,8 @@ class DemoScripter:
         else:
             w_rot_nom = _palm_down_rot(handle_w, reach)
         w_rot_nom = _rot(rng.normal(0, 0.08, 3)) @ w_rot_nom
-        g1 = self._grasp(plan.pickup, w_rot_nom.T @ o_rot0)
+        table = (o_rot0[2], float(o_pos0[2])) if plan.pickup_on_table else None  # world up, object frame
+        g1 = self._grasp(plan.pickup, w_rot_nom.T @ o_rot0, table)
         w_rot_g1 = o_rot0 @ g1.obj_rot.T
         w_pos_g1 = o_pos0 - w_rot_g1 @ g1.obj_pos
 
@@ -220,7 +250,7 @@ class DemoScripter:
         held1 = np.isin(np.arange(5), plan.pickup.contact_fingers)
         held2 = np.isin(np.arange(5), plan.functional.contact_fingers)
         q_open = posture("open") + torch.as_tensor(rng.normal(0, 0.04, 20))
-        q_pre1 = self._preshape(g1)
+        q_pre1 = self._preshape(g1, on_table=plan.pickup_on_table)
 
         # 1. approach: from a start pose 25-35 cm back and up, to 6 cm above the grasp, then down
         n = T["approach"]
