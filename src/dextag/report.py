@@ -48,14 +48,13 @@ def _eval_table(run: Path) -> list[str]:
     verdicts: list[str] = []
     for path in sorted((run / "train" / "eval").glob("*.json")):
         data = json.loads(path.read_text())
-        per_reference = _per_reference(data)
         summ, floor = data["summary"], data.get("replay_floor", {}).get("summary", {})
         if "completion" in floor:
             diff = 100 * (summ["completion"]["mean"] - floor["completion"]["mean"])
             verdicts.append(f"On the {data.get('split')} references the teacher is {abs(diff):.1f} points "
                             f"{'above' if diff > 0 else 'below'} the open-loop replay floor"
                             f"{'.' if diff > 0 else ': at this budget it has not learned to beat pure kinematics.'}")
-        verdicts += per_reference
+        verdicts += _per_reference(data)
         lines.append(f"| teacher ({data.get('variant')}, {data.get('task')}) | {data.get('references')} {data.get('split')} | "
                      f"{_pct(summ['completion']['mean'])} ± {_pct(summ['completion']['std'])} | "
                      f"{summ['obj']['mean']:.3f} | {summ['hand']['mean']:.3f} | "

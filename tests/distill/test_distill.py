@@ -105,7 +105,7 @@ def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
     assert obs["student_points"].shape == (2, 32, 3) and torch.isfinite(obs["student_points"]).all()
     assert obs["student"].shape == (2, 736) and obs["student_future"].shape == (2, 16, 7)
     # a zero residual means "the reference joints of the next frame": relabelled into the absolute action for them
-    labels = ResidualTeacher(lambda o: torch.zeros(2, 27), pce, 0.5)(obs)
+    labels = ResidualTeacher(lambda o: torch.zeros(2, 27), pce)(obs)
     ref_next = env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"]
     torch.testing.assert_close(env._ctrl(labels), torch.maximum(torch.minimum(ref_next, env.ctrl_high), env.ctrl_low),
                                atol=1e-5, rtol=0)

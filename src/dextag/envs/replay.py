@@ -32,14 +32,14 @@ def replay(env) -> dict:
         raise DextagError("replay: expected an env in eval mode, found mode " + repr(env.cfg.mode))
     m = env.refs.num_refs
     sums: dict[str, float] = {}
-    count = [0]
+    count = 0
     running = torch.arange(env.num_envs) < m  # envs beyond the references replay duplicates; only the first M count
 
     def add_terms(env, still_running):  # terms of the step just taken, over the envs that ran it
-        nonlocal running
+        nonlocal running, count
         for k, v in env.last_reward_terms.items():
             sums[k] = sums.get(k, 0.0) + float(v.cpu()[running].sum())
-        count[0] += int(running.sum())
+        count += int(running.sum())
         running = still_running.clone()
 
     result = rollout(env, lambda obs: env.reference_action(), on_step=add_terms)
@@ -48,7 +48,7 @@ def replay(env) -> dict:
         "completion": {rid: float(c) for rid, c in zip(result.ids, comp.tolist())},
         "mean_completion": float(torch.nanmean(comp)) if m else math.nan,
         "termination": result.termination,
-        "reward": {k: v / max(count[0], 1) for k, v in sums.items()},
+        "reward": {k: v / max(count, 1) for k, v in sums.items()},
         "steps": int(result.steps.max()) if m else 0,
     }
 

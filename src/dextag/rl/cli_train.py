@@ -27,7 +27,7 @@ class TrainArgs:
     budget: str = "cpu"  # smoke | cpu | gpu | paper | <env steps>
     num_envs: int | None = None
     device: str = "cpu"
-    action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.5 rad * a)
+    action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.1 rad * a arm, 0.5 hand)
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0 (evaluation's start); rest RSI
     model: str | None = None  # network sizes: paper (~1.6 M actor parameters) | small; default: the budget's
     init_std: float | None = None  # initial action noise (normalised units); default: the model preset's

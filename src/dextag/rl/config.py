@@ -35,9 +35,9 @@ class PPOConfig:
     max_grad_norm: float = 1.0
     schedule: str = "adaptive"
     desired_kl: float = 0.01
-    # rsl_rl's default clips each value update to +-clip_param around the old prediction: with returns of
-    # O(10-100) the critic then needs hundreds of iterations to fit, and a CPU budget's PPO steps follow
-    # an unfitted critic (measured: the `cpu` demo policy fell below the replay floor); off here
+    # rsl_rl's default clips each value update to +-clip_param around the old prediction, so with returns of
+    # O(10-100) the critic needs many iterations to fit; off here. Not shown to matter on its own at CPU
+    # budgets (49 k steps on pen-pickup: 74.0 % with clipping, 69.3 % without + reward x0.1, floor 82.6 %)
     use_clipped_value_loss: bool = False
 
 

@@ -183,19 +183,19 @@ def make_student_env(teacher_cfg, num_envs: int | None, mode: str = "train", ids
 
 
 class ResidualTeacher:
-    """A teacher trained with `action_mode="residual"` (target = reference joints of frame t+1 + scale·a,
-    the env's `_ctrl`), relabelled into the absolute action the student env executes: the same joint
+    """A teacher trained with `action_mode="residual"` (target = reference joints of frame t+1 + scale·a with
+    the env's per-joint `residual_scales`, as its `_ctrl`), relabelled into the absolute action the student env executes: the same joint
     target, normalised over the ctrlrange. Limitation: the teacher's `last_action`/history inputs then
     hold absolute actions, which it did not see in training."""
 
-    def __init__(self, teacher, env, scale):  # rad per unit action, scalar or (27,)
-        self.teacher, self.env, self.scale = teacher, env, scale
+    def __init__(self, teacher, env):
+        self.teacher, self.env = teacher, env
 
     def __call__(self, obs: TensorDict) -> torch.Tensor:
         e = getattr(self.env, "env", self.env)  # PointCloudEnv -> TrackingEnv
         a = self.teacher(obs)
         ref = e._targets(e.refs.frame(e.ref_idx, e.t + 1))["joint_pos"]
-        q = torch.maximum(torch.minimum(ref + self.scale * a, e.ctrl_high), e.ctrl_low)
+        q = torch.maximum(torch.minimum(ref + e.residual_scales * a, e.ctrl_high), e.ctrl_low)
         return e._normalise(q)
 
 
@@ -452,9 +452,7 @@ def evaluate(run: Path, ids=None, refs_path: str | None = None, progress: bool =
         else:
             policy = load_policy(Path(cfg.teacher), env)[0]
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
-                from dextag.envs.tracking import TrackingEnvConfig, residual_scales
-
-                policy = ResidualTeacher(policy, env, residual_scales(TrackingEnvConfig()))
+                policy = ResidualTeacher(policy, env)
         comp = rollout_completion(env, policy)
         result[who] = {"mean_completion": float(torch.nanmean(comp)), "per_reference": dict(zip(env.refs.ids, comp.tolist()))}
     return result
@@ -502,9 +500,7 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
         if teacher is None:
             teacher = load_policy(Path(cfg.teacher), env)[0]
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
-                from dextag.envs.tracking import TrackingEnvConfig, residual_scales
-
-                teacher = ResidualTeacher(teacher, env, residual_scales(TrackingEnvConfig()))
+                teacher = ResidualTeacher(teacher, env)
     d = Distiller(env, teacher, copy.deepcopy(cfg), run)
     if resume:
         d.restore(run)

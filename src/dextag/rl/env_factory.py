@@ -8,8 +8,6 @@ demo's phase labels (`data.demo.PHASES`).
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import torch
 
@@ -60,8 +58,7 @@ def make_env(cfg, mode: str, ids: list[str] | None):
         refs.lengths = pickup_lengths(cfg.refs, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
     budget = cfg.resolved_budget()
     num_envs = budget.num_envs if mode == "train" else refs.num_refs
-    limits = TerminationLimits()
-    limits = dataclasses.replace(limits, table_force_schedule=curriculum_schedule(limits.table_force_schedule, budget))
+    limits = TerminationLimits(table_force_schedule=curriculum_schedule(TerminationLimits.table_force_schedule, budget))
     # One backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch.
     backend = "warp" if str(cfg.device).startswith("cuda") else "cpu"
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
