@@ -91,3 +91,15 @@ def test_unreachable_frames_are_not_start_frames():
     refs = ReferenceSet.from_demos([d, reference_demo("b", 5)])
     assert refs.start_ok[0].tolist() == [False, False, True, True, True, False, True, True]
     assert refs.start_ok[1, :5].all()
+
+
+def test_retargeted_palm_is_the_reference_wrist_and_the_human_tips_keep_the_human_wrist():
+    from dextag.assets.objects import get_object
+
+    d = reference_demo("a", 6)
+    plain = ReferenceSet.from_demos([d], object_parts=get_object("pen").parts)
+    d.extras["retarget_wrist_pos"] = d.wrist_pos + np.array([0.0, 0.0, 0.02])
+    moved = ReferenceSet.from_demos([d], object_parts=get_object("pen").parts)
+    torch.testing.assert_close(moved.wrist_pos[0], torch.as_tensor(d.extras["retarget_wrist_pos"], dtype=torch.float32))
+    # the geometric gate's label is the human (motion-capture) tips: unchanged by where the robot palm goes
+    torch.testing.assert_close(moved.fingertip_dist, plain.fingertip_dist)

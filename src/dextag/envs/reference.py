@@ -131,12 +131,12 @@ class ReferenceSet:
         lengths = torch.tensor([p["joint_pos"].shape[0] for p in per], dtype=torch.long)
         tmax = int(lengths.max())
         stacked = {k: torch.stack([_pad(p[k], tmax) for p in per]).to(device) for k in per[0]}
-        human_tips = stacked.pop("fingertip_human")
+        human_tips, human_wrist = stacked.pop("fingertip_human"), stacked.pop("wrist_human")
         stacked["start_ok"] = stacked.pop("start_ok") > 0.5
         refs = cls(ids=[d.demo_id for d in demos], object=objects[0], lengths=lengths.to(device),
                    has_tactile=torch.tensor([d.tactile is not None for d in demos], device=device), **stacked)
         if object_parts is not None:  # ManipTrans' label: the motion-capture (human) tips, not the scaled ones
-            refs.fingertip_dist = reference_fingertip_dist(refs, object_parts, human_tips)
+            refs.fingertip_dist = reference_fingertip_dist(refs, object_parts, human_tips, human_wrist)
         return refs
 
     @classmethod
@@ -200,6 +200,16 @@ def robot_fingertips(d) -> np.ndarray:
     return d.fingertip_pos if tips is None else tips
 
 
+RETARGET_WRIST_KEY = "retarget_wrist_pos"  # extras written by `dextag retarget`
+
+
+def robot_wrist_pos(d) -> np.ndarray:
+    """(T,3) m world: the palm position the arm was retargeted to (`dextag retarget` moves the demo's wrist so
+    the scaled robot hand closes at the human grasp centre); without it the demo's wrist."""
+    pos = d.extras.get(RETARGET_WRIST_KEY) if d.extras else None
+    return d.wrist_pos if pos is None else pos
+
+
 UNREACHABLE_KEY = "arm_unreachable"  # extras written by `dextag retarget`: (T,) 1 where the palm misses the wrist
 
 
@@ -215,10 +225,11 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     T = d.num_frames
     raw = {
         "joint_pos": f32(np.concatenate([d.arm_qpos, d.hand_qpos], axis=-1)),
-        "wrist_pos": f32(d.wrist_pos),
+        "wrist_pos": f32(robot_wrist_pos(d)),
         "wrist_quat": f32(d.wrist_quat),
         "fingertip_local": f32(robot_fingertips(d)),
         "fingertip_human": f32(d.fingertip_pos),
+        "wrist_human": f32(d.wrist_pos),
         "start_ok": f32(start_frames_ok(d)),
         "object_pos": f32(d.object_pos),
         "object_quat": f32(d.object_quat),
@@ -242,15 +253,18 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     return out
 
 
-def reference_fingertip_dist(refs: ReferenceSet, parts, fingertip_local: Tensor | None = None) -> Tensor:
+def reference_fingertip_dist(refs: ReferenceSet, parts, fingertip_local: Tensor | None = None,
+                             wrist_pos: Tensor | None = None) -> Tensor:
     """Signed distance (M,Tmax,5) m from reference fingertips to the reference object's surface.
 
-    fingertip_local (M,Tmax,5,3) wrist frame; default `refs.fingertip_local`.
+    fingertip_local (M,Tmax,5,3) wrist frame, default `refs.fingertip_local`; wrist_pos (M,Tmax,3) the frame's
+    origin, default `refs.wrist_pos` (the human tips go with the human wrist, not the retargeted palm).
     """
     from dextag.tactile.sdf import object_sdf
 
     local_tips = refs.fingertip_local if fingertip_local is None else fingertip_local
-    tips = ReferenceSet.fingertip_world(refs.wrist_pos, refs.wrist_quat, local_tips)  # (M,T,5,3)
+    origin = refs.wrist_pos if wrist_pos is None else wrist_pos
+    tips = ReferenceSet.fingertip_world(origin, refs.wrist_quat, local_tips)  # (M,T,5,3)
     local = inverse_transform_points(refs.object_pos, refs.object_quat, tips)
     M, T = tips.shape[:2]
     return object_sdf(parts, local.reshape(M * T * N_FINGERS, 3)).reshape(M, T, N_FINGERS)

@@ -4,10 +4,18 @@ Hand: the demo's fingertip positions (wrist frame) are scaled by the robot/human
 per demo from the extended hand: the 95th percentile of the middle fingertip's distance from the wrist),
 then solved by batched damped least squares (`retarget.ik.solve_hand`, pinch-preserving thumb-finger
 terms) in two passes: pass 1 from the mid posture, pass 2 warm-started from pass 1 and pulled toward its
-moving average (temporal smoothness). Arm: the palm (`right_palm_link`) must sit at the wrist pose;
-`retarget_arm_batch` tracks several IK branches from frame 0 through time (all demos of a batch at once) and
-keeps the best; frames whose palm error exceeds the tolerances are reported unreachable. Base placement
-and the flange->palm adapter come from `assets.scene.SceneConfig` / `assets.xarm7.adapter_transform`.
+moving average (temporal smoothness). Contact-aware steps, driven by the glove's fingertip gates
+(`tactile.maps.fingertip_gates` of the background-corrected map), because a scaled hand that copies the
+human's tip positions about the wrist closes above a thin object and holds nothing:
+- grasp-centred scaling: the robot palm moves by (1 - scale) x the grasp centre (the mean of the touching
+  tips, wrist frame), ramped in around the contact, so the smaller hand's tips close where the human's did;
+- squeeze: touching tips are aimed `squeeze_depth` past the surface, toward each other (a position servo
+  aimed at the surface exerts no grip);
+- targets below `min_tip_height` above the table are raised to it (a measured tip under the table is noise).
+Arm: the palm (`right_palm_link`) must sit at the (shifted) wrist pose; `retarget_arm_batch` tracks several
+IK branches from frame 0 through time (all demos of a batch at once) and keeps the best; frames whose palm
+error exceeds the tolerances are reported unreachable. Base placement and the flange->palm adapter come from
+`assets.scene.SceneConfig` / `assets.xarm7.adapter_transform`.
 """
 
 from __future__ import annotations
@@ -17,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
-from dextag.geometry import quat_to_mat
+from dextag.geometry import quat_apply, quat_conj, quat_to_mat
 from dextag.retarget.ik import ArmIKConfig, HandIKConfig, rot_error, solve_arm, solve_hand
 from dextag.retarget.kinematics import XARM_HOME, ArmChain, HandChain
 
@@ -40,7 +48,15 @@ class RetargetConfig:
     arm_batch: int = 16  # demos whose arms are solved together
     max_joint_jump: float = 0.3  # rad per frame: tracking steps are clamped to it, smoothing may not exceed it
     scale_fingertips: bool = True  # map the human hand size onto the robot's
+    grasp_centred: bool = True  # scale about the demo's grasp centre, not the wrist: the robot palm moves toward
+    # the object by (1 - scale) x the centre's wrist-frame offset, so the smaller hand closes where the human's did
+    grasp_shift_window: int = 25  # frames (0.5 s at 50 fps): the palm shift ramps in around the first contact
     scale_range: tuple[float, float] = (0.7, 1.1)
+    squeeze_depth: float = 0.01  # m: fingertips the glove says touch are aimed this far past the surface, toward
+    # the other touching tips (a position servo aimed at the surface holds nothing: the grip force needs an error)
+    min_tip_height: float | None = 0.003  # m above the table top for fingertip targets (the tip point is on the
+    # finger surface: a sim tip touching the pen reads ~0 mm); None: off
+    squeeze_window: int = 9  # frames: the gates are averaged over this window, so the squeeze ramps in and out
     dtype: str = "float32"  # hand IK precision (float32: ~2x faster, residuals unchanged at 0.01 mm)
 
 
@@ -54,9 +70,10 @@ class Retargeted:
     palm_pos_error: np.ndarray  # (T,) m
     palm_rot_error: np.ndarray  # (T,) rad
     unreachable: np.ndarray  # (T,) bool
+    wrist_pos: np.ndarray  # (T,3) world, the robot palm position (the demo's wrist moved by grasp-centred scaling)
 
     def extras(self) -> dict[str, np.ndarray]:
-        return {"retarget_tip_residual": self.tip_residual, "retarget_tip_target": self.tip_target,
+        return {"retarget_wrist_pos": self.wrist_pos, "retarget_tip_residual": self.tip_residual, "retarget_tip_target": self.tip_target,
                 "retarget_scale": np.full(len(self.tip_residual), self.scale),
                 "arm_palm_pos_error": self.palm_pos_error, "arm_palm_rot_error": self.palm_rot_error,
                 "arm_unreachable": self.unreachable.astype(np.int8)}
@@ -94,17 +111,100 @@ def hand_scale(fingertip_pos: np.ndarray, chain: HandChain, rng: tuple[float, fl
     return float(np.clip(robot / max(human, 1e-6), *rng))
 
 
-def retarget_hand(fingertip_pos: np.ndarray, chain: HandChain, cfg: RetargetConfig):
-    """(T,5,3) wrist-frame fingertips -> q (T,20), residual (T,5), targets (T,5,3), scale."""
-    dt = getattr(torch, cfg.dtype)
-    ch = chain.to(dt)
+def grasp_pivot(fingertip_pos: np.ndarray, gates: np.ndarray | None) -> np.ndarray:
+    """(3,) wrist frame: the demo's grasp centre, the mean of the fingertips over the frames and fingers whose
+    tactile gate is on (the glove says they touch); without any contact, the mean of all fingertips."""
+    tips = np.asarray(fingertip_pos, dtype=np.float64)
+    w = np.zeros(tips.shape[:2]) if gates is None else np.asarray(gates, dtype=np.float64)
+    ok = np.isfinite(tips).all(-1)
+    w = w * ok
+    if w.sum() == 0:
+        w = ok.astype(np.float64)
+    return (np.nan_to_num(tips) * w[..., None]).sum((0, 1)) / max(w.sum(), 1.0)
+
+
+def robot_wrist(wrist_pos: np.ndarray, wrist_quat: np.ndarray, pivot: np.ndarray, scale: float,
+                weight: np.ndarray | None = None) -> np.ndarray:
+    """(T,3) world: the robot palm position that puts the scaled hand's grasp centre on the human's.
+
+    Human tip p (wrist frame) -> robot target scale p about the robot palm w'; with w' = w + R (1 - scale) pivot
+    the pivot maps onto itself in the world: w' + R scale pivot = w + R pivot. `weight` (T,) in [0, 1] blends
+    the shift in (1 while grasping, 0 on the approach: an unshifted hand keeps clear of the object)."""
+    w = np.ones(len(wrist_pos)) if weight is None else np.asarray(weight, dtype=np.float64)
+    shift = torch.as_tensor((1.0 - scale) * w[:, None] * np.asarray(pivot)[None], dtype=F64)
+    return np.asarray(wrist_pos) + quat_apply(torch.as_tensor(np.asarray(wrist_quat), dtype=F64), shift).numpy()
+
+
+def grasp_weight(gates: np.ndarray | None, n: int, window: int) -> np.ndarray:
+    """(T,) in [0, 1]: 1 from `window // 2` frames before a fingertip gate is on to as long after it goes off,
+    ramping over the `window` frames before (the shift is in place when the fingers arrive)."""
+    if gates is None:
+        return np.ones(n)
+    on = torch.as_tensor(np.asarray(gates).any(1), dtype=F64)
+    k = window // 2
+    padded = torch.nn.functional.pad(on[None, None], (k, k))
+    dilated = torch.nn.functional.max_pool1d(padded, 2 * k + 1, stride=1)[0, 0]  # on, widened by k each side
+    return moving_average(dilated[:, None], window)[:, 0].numpy()
+
+
+def demo_gates(demo) -> np.ndarray | None:
+    """(T,5) bool tactile fingertip gates of a demo's background-corrected map, None without tactile."""
+    if demo.tactile is None:
+        return None
+    from dextag.tactile.maps import fingertip_gates
+
+    return fingertip_gates(torch.as_tensor(np.nan_to_num(np.asarray(demo.tactile, dtype=np.float32)))).numpy()
+
+
+def squeeze_targets(tips: Tensor, gates: Tensor, depth: float, window: int) -> Tensor:
+    """(T,5,3) fingertip targets with the touching ones moved `depth` toward the centre of the touching tips.
+
+    gates (T,5) bool; a frame squeezes only where >= 2 fingertips touch (one finger alone has nothing to press
+    against); the per-finger weight is the gate averaged over `window` frames (a ramp, not a jump)."""
+    g = gates.to(tips.dtype) * (gates.sum(1, keepdim=True) >= 2)
+    w = moving_average(g, window)  # (T,5)
+    centre = (tips * g[..., None]).sum(1, keepdim=True) / g.sum(1, keepdim=True).clamp_min(1.0)[..., None]
+    inward = centre - tips
+    inward = inward / inward.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    return tips + depth * w[..., None] * inward * (g.sum(1) >= 2)[:, None, None]
+
+
+def hand_targets(fingertip_pos: np.ndarray, chain: HandChain, cfg: RetargetConfig,
+                 gates: np.ndarray | None = None) -> tuple[Tensor, float]:
+    """(T,5,3) wrist-frame human fingertips -> robot fingertip targets (T,5,3) (scaled, squeezed) and the scale."""
+    ch = chain.to(getattr(torch, cfg.dtype))
     scale = hand_scale(fingertip_pos, ch, cfg.scale_range) if cfg.scale_fingertips else 1.0
-    targets = torch.as_tensor(fingertip_pos, dtype=dt) * scale
+    targets = torch.as_tensor(fingertip_pos, dtype=ch.lower.dtype) * scale
+    if cfg.squeeze_depth > 0 and gates is not None:
+        targets = squeeze_targets(targets, torch.as_tensor(np.asarray(gates, bool)), cfg.squeeze_depth,
+                                  cfg.squeeze_window)
+    return targets, scale
+
+
+def above_table(targets: Tensor, wrist_pos: np.ndarray, wrist_quat: np.ndarray, min_height: float) -> Tensor:
+    """Wrist-frame fingertip targets (T,5,3) raised (world z) to at least `min_height` above the table top
+    (z = 0): a measured fingertip below the table is noise, and a servo aimed into the table presses on it."""
+    q = torch.as_tensor(np.asarray(wrist_quat), dtype=F64)[:, None].expand(-1, 5, 4)
+    world = torch.as_tensor(np.asarray(wrist_pos), dtype=F64)[:, None] + quat_apply(q, targets.to(F64))
+    world[..., 2] = world[..., 2].clamp_min(min_height)
+    return quat_apply(quat_conj(q), world - torch.as_tensor(np.asarray(wrist_pos), dtype=F64)[:, None]).to(targets.dtype)
+
+
+def solve_hand_targets(targets: Tensor, chain: HandChain, cfg: RetargetConfig) -> tuple[Tensor, Tensor]:
+    """Fingertip targets (T,5,3) -> q (T,20), residual (T,5): pass 1 from the mid posture, pass 2 warm-started
+    and pulled toward pass 1's moving average (temporal smoothness)."""
+    ch = chain.to(targets.dtype)
     q0 = ch.mid().expand(len(targets), 20).clone()
     q1, _ = solve_hand(ch, targets, q0, cfg=cfg.hand_ik)
     smooth_cfg = replace(cfg.hand_ik, reg=cfg.hand_smooth_reg, iters=max(cfg.hand_ik.iters // 2, 4))
-    q2, res = solve_hand(ch, targets, q1, q_ref=moving_average(q1, cfg.smooth_window), cfg=smooth_cfg)
-    return q2, res, targets, scale
+    return solve_hand(ch, targets, q1, q_ref=moving_average(q1, cfg.smooth_window), cfg=smooth_cfg)
+
+
+def retarget_hand(fingertip_pos: np.ndarray, chain: HandChain, cfg: RetargetConfig, gates: np.ndarray | None = None):
+    """(T,5,3) wrist-frame fingertips (+ (T,5) contact gates) -> q (T,20), residual (T,5), targets (T,5,3), scale."""
+    targets, scale = hand_targets(fingertip_pos, chain, cfg, gates)
+    q, res = solve_hand_targets(targets, chain, cfg)
+    return q, res, targets, scale
 
 
 def _arm_seeds(arm: ArmChain, n: int, seed: int = 0) -> Tensor:
@@ -190,12 +290,21 @@ def retarget_arm(wrist_pos: np.ndarray, wrist_quat: np.ndarray, arm: ArmChain, c
 
 def retarget_demos(demos, hand: HandChain, arm: ArmChain, cfg: RetargetConfig = RetargetConfig()) -> list[Retargeted]:
     """Several demos: hands one by one, arms in one batch (see `retarget_arm_batch`)."""
-    arms = retarget_arm_batch([d.wrist_pos for d in demos], [d.wrist_quat for d in demos], arm, cfg)
+    gates = [demo_gates(d) for d in demos]
+    targets = [hand_targets(d.fingertip_pos, hand, cfg, g) for d, g in zip(demos, gates)]
+    wrists = []
+    for d, g, (_, scale) in zip(demos, gates, targets):
+        pivot = grasp_pivot(d.fingertip_pos, g) if cfg.grasp_centred else np.zeros(3)
+        weight = grasp_weight(g, len(d.wrist_pos), cfg.grasp_shift_window)
+        wrists.append(robot_wrist(d.wrist_pos, d.wrist_quat, pivot, scale, weight))
+    arms = retarget_arm_batch(wrists, [d.wrist_quat for d in demos], arm, cfg)
     out = []
-    for demo, (qa, pe, re, bad) in zip(demos, arms):
-        q, res, targets, scale = retarget_hand(demo.fingertip_pos, hand, cfg)
-        out.append(Retargeted(q.double().numpy(), qa.numpy(), res.double().numpy(), targets.double().numpy(), scale,
-                              pe.numpy(), re.numpy(), bad.numpy()))
+    for d, (tips, scale), wrist, (qa, pe, re, bad) in zip(demos, targets, wrists, arms):
+        if cfg.min_tip_height is not None:
+            tips = above_table(tips, wrist, d.wrist_quat, cfg.min_tip_height)
+        q, res = solve_hand_targets(tips, hand, cfg)
+        out.append(Retargeted(q.double().numpy(), qa.numpy(), res.double().numpy(), tips.double().numpy(), scale,
+                              pe.numpy(), re.numpy(), bad.numpy(), wrist))
     return out
 
 

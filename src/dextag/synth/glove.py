@@ -82,9 +82,9 @@ def skin_points(hand: HumanHand, layout: GloveLayout | None = None, n_along: int
                 pos.append(p)
                 pixels.append(_pick_pixel(layout, region, 1.0 - t, (sign * ang / 1.2 + 1) / 2))
                 regions.append(region)
-        if k == 3:  # the fingertip cap
+        if k == 3:  # the fingertip cap, wrapping over the tip (a pinch often lands on the tip, not the pad)
             for ang in np.linspace(-0.9, 0.9, n_around):
-                for tilt in (0.5, 1.0):
+                for tilt in (0.5, 1.0, 1.45):
                     d = np.cos(tilt) * volar + np.sin(tilt) * axis
                     d = d * np.cos(ang) + np.sin(ang) * lateral
                     bodies.append(b)

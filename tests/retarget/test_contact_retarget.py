@@ -1,0 +1,83 @@
+"""Contact-aware retargeting: grasp-centred scaling, the squeeze of touching fingertips, targets above the table."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+
+from dextag.envs.reference import robot_wrist_pos
+from dextag.retarget.reference import above_table, grasp_pivot, robot_wrist, squeeze_targets
+
+
+def _tips() -> np.ndarray:
+    tips = np.zeros((2, 5, 3))
+    tips[:, :, 0] = np.arange(5) * 0.01  # finger f at x = f cm
+    tips[1, :, 2] = 0.1
+    return tips
+
+
+def test_grasp_pivot_is_the_mean_of_touching_tips():
+    gates = np.zeros((2, 5), bool)
+    gates[0, [0, 1]] = True  # (0,0,0), (0.01,0,0)
+    gates[1, 2] = True  # (0.02,0,0.1)
+    np.testing.assert_allclose(grasp_pivot(_tips(), gates), [0.01, 0.0, 0.1 / 3])
+
+
+def test_grasp_pivot_without_contact_or_with_missing_tips():
+    np.testing.assert_allclose(grasp_pivot(_tips(), np.zeros((2, 5), bool)), [0.02, 0.0, 0.05])
+    tips = _tips()
+    tips[1] = np.nan  # a lost frame does not count
+    np.testing.assert_allclose(grasp_pivot(tips, None), [0.02, 0.0, 0.0])
+
+
+def test_robot_wrist_keeps_the_pivot_in_place():
+    # identity: shift = (1 - 0.8) * (0.1, 0, 0.2) = (0.02, 0, 0.04)
+    w = robot_wrist(np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]), np.array([0.1, 0.0, 0.2]), 0.8)
+    np.testing.assert_allclose(w, [[0.02, 0.0, 0.04]], atol=1e-12)
+    # 90 deg about z: the wrist-frame shift (0.02, 0, 0.04) is (0, 0.02, 0.04) in the world
+    q = np.array([[math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]])
+    w = robot_wrist(np.array([[1.0, 2.0, 3.0]]), q, np.array([0.1, 0.0, 0.2]), 0.8)
+    np.testing.assert_allclose(w, [[1.0, 2.02, 3.04]], atol=1e-12)
+
+
+def test_squeeze_moves_touching_tips_toward_each_other():
+    tips = torch.zeros(3, 5, 3, dtype=torch.float64)
+    tips[:, 1, 0] = 0.04  # index 4 cm from the thumb along x
+    gates = torch.zeros(3, 5, dtype=torch.bool)
+    gates[:, [0, 1]] = True
+    gates[2, 1] = False  # frame 2: one finger alone, nothing to press against
+    out = squeeze_targets(tips, gates, depth=0.01, window=1)
+    np.testing.assert_allclose(out[:2, 0, 0], [0.01, 0.01])  # thumb toward the index
+    np.testing.assert_allclose(out[:2, 1, 0], [0.03, 0.03])  # index toward the thumb
+    torch.testing.assert_close(out[2], tips[2])
+    torch.testing.assert_close(out[:, 2:], tips[:, 2:])  # fingers off the object stay where they are
+
+
+def test_squeeze_ramps_with_the_window():
+    tips = torch.zeros(5, 5, 3, dtype=torch.float64)
+    tips[:, 1, 0] = 0.04
+    gates = torch.zeros(5, 5, dtype=torch.bool)
+    gates[2:, [0, 1]] = True  # contact starts at frame 2
+    out = squeeze_targets(tips, gates, depth=0.01, window=3)
+    # the gate averaged over 3 frames at frame 2 is 2/3 (frames 1..3 = 0, 1, 1)
+    np.testing.assert_allclose(float(out[2, 0, 0]), 0.01 * 2 / 3)
+
+
+def test_above_table_raises_only_tips_below_the_limit():
+    wrist = np.array([[0.0, 0.0, 0.05]])
+    quat = np.array([[1.0, 0.0, 0.0, 0.0]])
+    targets = torch.tensor([[[0.0, 0.0, -0.06], [0.01, 0.0, -0.02]] + [[0.0, 0.0, 0.0]] * 3], dtype=torch.float64)
+    out = above_table(targets, wrist, quat, 0.003)
+    np.testing.assert_allclose(out[0, 0], [0.0, 0.0, -0.047])  # world z -0.01 -> 0.003
+    torch.testing.assert_close(out[0, 1:], targets[0, 1:])
+
+
+def test_reference_uses_the_retargeted_palm_position():
+    human = np.zeros((4, 3))
+    demo = SimpleNamespace(wrist_pos=human, extras={})
+    assert robot_wrist_pos(demo) is human
+    demo.extras["retarget_wrist_pos"] = human + 0.01
+    np.testing.assert_allclose(robot_wrist_pos(demo), human + 0.01)
