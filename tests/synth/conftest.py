@@ -10,7 +10,7 @@ from dextag.synth.generate import SynthConfig, synthesize_dataset
 def make(tmp_path_factory, obj: str, n: int, noise: str, seed: int):
     root = tmp_path_factory.mktemp(f"{obj}_{noise}_{seed}")
     out = root / f"{obj}.h5"
-    summary = synthesize_dataset(obj, n, noise, seed, out, root / "raw", SynthConfig(demonstrators=1), progress=False)
+    summary = synthesize_dataset(obj, n, noise, seed, out, root / "raw", SynthConfig(), progress=False)  # CLI defaults
     return out, summary
 
 

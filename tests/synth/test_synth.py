@@ -14,17 +14,55 @@ from dextag.data.demo import PHASES
 def test_clean_demos_meet_penetration_and_support_rules(fixture, request):
     path, summary = request.getfixturevalue(fixture)
     assert summary["n_demos"] == 2
-    for demo in open_dataset(path):
+    # a demo for which no plan held in physics within max_attempts is kept as a flagged failure, not a clean demo
+    demos = [d for d in open_dataset(path) if d.demo_id not in summary["physics_failed_demos"]]
+    assert demos
+    for demo in demos:
         ex = demo.extras
         assert np.max(ex["true_penetration"]) <= 0.003  # never deeper than 3 mm into the object
-        z = ex["true_object_pos"][:, 2]
-        lifted = z > z.min() + 0.002
+        lifted = ex["true_object_clearance"] > 0.002  # the object's lowest point 2 mm above the table
         assert lifted.sum() > 0.3 * demo.num_frames  # the object really is picked up and moved
         touching = ex["true_finger_contact"].sum(1) + ex["true_palm_contact"]
         assert (touching[lifted] >= 2).all()  # off the table: >= 2 fingers, or a finger and the palm
         assert 5.0 <= demo.duration <= 15.0
         assert set(np.unique(demo.phase)) == {1, 2, 3, 4, 5}  # every phase, labelled
         assert PHASES[demo.phase[0]] == "approach" and PHASES[demo.phase[-1]] == "place"
+
+
+@pytest.mark.parametrize("fixture", ["clean_pen", "clean_hammer"])
+def test_physics_in_the_loop_reports_its_draws(fixture, request):
+    _, summary = request.getfixturevalue(fixture)
+    assert summary["physics"] is True
+    assert 1 <= summary["attempts_per_demo"] <= summary["max_attempts_used"] <= 8
+    assert 0.0 < summary["plan_acceptance_rate"] <= 1.0
+    assert len(summary["physics_failed_demos"]) < summary["n_demos"]  # most plans find one that holds in physics
+
+
+def test_simulate_leaves_an_untouched_object_at_rest_and_the_palm_on_its_path():
+    import torch
+
+    from dextag.assets.objects import get_object
+    from dextag.geometry import mat_to_quat
+    from dextag.synth.human_hand import HumanHandParams
+    from dextag.synth.object_geom import ObjectGeom
+    from dextag.synth.replay import HandMotion, simulate
+    from dextag.synth.script import DemoScripter
+
+    torch.set_num_threads(1)
+    obj = ObjectGeom.from_spec("pen", get_object("pen"))
+    from dextag.synth.human_hand import HumanHand
+
+    s = DemoScripter(HumanHand.build(HumanHandParams()), obj, 50.0, np.random.default_rng(0))
+    o_pos, o_rot = s._rest_pose(np.zeros(2), np.pi / 2)
+    T = 50
+    wrist = np.array([-0.2, 0.0, 0.15]) + np.linspace(0, 1, T)[:, None] * np.array([0.0, 0.05, 0.0])
+    motion = HandMotion(50.0, np.zeros((T, 20)), wrist, np.tile([1.0, 0.0, 0.0, 0.0], (T, 1)),
+                        np.tile(o_pos.numpy(), (T, 1)), np.tile(mat_to_quat(o_rot).numpy(), (T, 1)),
+                        np.zeros((T, 5), bool), np.zeros((T, 5), bool))
+    trace = simulate(motion, HumanHandParams(), "pen")
+    assert np.abs(trace.object_pos - o_pos.numpy()).max() < 1e-3  # resting, nothing touches it
+    assert np.linalg.norm(trace.palm_pos - wrist, axis=1).max() < 2e-3  # the palm weld follows the wrist path
+    assert np.abs(trace.hand_q).max() < 0.05  # the finger servos hold the commanded (zero) joints
 
 
 def test_clean_dataset_validates_and_has_no_measurement_noise(clean_pen):

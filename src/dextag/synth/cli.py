@@ -33,8 +33,12 @@ class SynthArgs:
     raw_dir: Path | None = None
     """where the raw recordings go (default: OUT with suffix .raw)"""
     format: Literal["jsonl", "mcap"] = "jsonl"
-    demonstrators: int = 3
+    demonstrators: int = SynthConfig.demonstrators
     """human hands in the pool (scale 1.05-1.20, perturbed segments)"""
+    physics: bool = SynthConfig.physics
+    """record the plan as simulated in MuJoCo (the object free); --no-physics: the kinematic plan itself"""
+    max_attempts: int = SynthConfig.max_attempts
+    """plans drawn per demo until one keeps the simulated object within the paper limits of the plan"""
 
 
 def main(argv: list[str]) -> int:
@@ -45,8 +49,11 @@ def main(argv: list[str]) -> int:
         raise DextagError(f"--n: expected a positive number of demos, found {args.n}")
     if args.demonstrators < 1:
         raise DextagError(f"--demonstrators: expected >= 1, found {args.demonstrators}")
+    if args.max_attempts < 1:
+        raise DextagError(f"--max-attempts: expected >= 1, found {args.max_attempts}")
     raw = args.raw_dir or args.out.with_suffix(".raw")
-    cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format)
+    cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format, physics=args.physics,
+                      max_attempts=args.max_attempts)
     summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg)
     resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                 "config": dataclasses.asdict(cfg), "summary": summary}

@@ -10,10 +10,22 @@ link, true_palm_contact (T,), true_tip_gap (T,5) m, true_wrist_pos/quat, true_ob
 true_fingertip_pos (T,5,3) wrist frame, true_hand_q (T,20) human joints, human_hand (T,23) =
 [scale, skin, pad_radius, 20 segment scales], held (T,5) the fingers meant to hold the object.
 Every demo draws from `np.random.default_rng([seed, k])`: the same seed gives the same files.
+
+Physics in the loop (`SynthConfig.physics`, on by default): the scripted plan (`DemoScripter.build`) is only
+the demonstrator's intent. The human hand is driven along it in MuJoCo (`replay.simulate`: palm welded to the
+planned wrist path, finger servos on the planned joints plus the grip squeeze, the object free), and the
+recorded truth is the simulated palm pose, finger joints and object pose; contacts, forces and every measured
+stream derive from those. A plan whose simulated object leaves the paper's limits of the planned pose on more
+than `max_off_plan_share` of the frames, whose simulated truth breaks the clean-demo rules (penetration,
+an off-table object touched by < 2 parts, i.e. a drop), or (`require_replay`) whose recorded truth fails the
+consistency replay, is a failed demonstration: it is redrawn from
+`default_rng([seed, k, attempt])`, at most `max_attempts` times; if none holds, the last is kept and listed in
+the summary's `physics_failed_demos`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,17 +37,19 @@ from dextag.constants import DEMO_FPS
 from dextag.data.recording import Streams
 from dextag.data.recording_gen import write_recording
 from dextag.errors import DextagError
-from dextag.geometry import mat_to_quat, quat_conj, quat_mul, quat_apply, quat_slerp
+from dextag.geometry import mat_to_quat, quat_conj, quat_mul, quat_apply, quat_slerp, quat_to_mat
 from dextag.synth import noise as noise_models
 from dextag.synth.glove import GloveConfig, GloveSensor
 from dextag.synth.grasp import HandGeometry, finger_of_body, hand_object_gaps, posture
 from dextag.synth.human_hand import HumanHand, HumanHandParams
 from dextag.synth.object_geom import ObjectGeom
+from dextag.synth.replay import HandMotion, ReplayConfig, ReplayResult, object_errors, simulate
 from dextag.synth.script import PLANS, DemoScripter, TrueMotion
 
 F64 = torch.float64
 CALIBRATION_POSES = ("open", "relaxed", "half_fist", "fist", "pinch", "tripod", "power")
 CONTACT_GAP = 0.0005  # m: a hand part touches the object when its surface gap is below this
+LIFTED_CLEARANCE = 0.002  # m: an object whose lowest point is this far above the table is off it
 
 
 @dataclass(frozen=True)
@@ -51,6 +65,12 @@ class SynthConfig:
     controller_to_wrist_pos: tuple[float, float, float] = (0.06, 0.0, 0.02)  # = ImportConfig default
     calibration_seconds: float = 1.0  # per calibration pose
     fmt: str = "jsonl"
+    physics: bool = True  # record the plan as simulated in MuJoCo (False: the kinematic plan itself)
+    max_attempts: int = 8  # plans drawn per demo until one holds in physics
+    max_off_plan_share: float = 0.2  # of frames the simulated object may be outside the limits of the planned pose
+    max_penetration: float = 0.003  # m, clean-demo rule on the recorded truth
+    require_replay: bool = True  # the recorded demo must also pass the consistency replay (`replay.replay`)
+    sim: ReplayConfig = field(default_factory=ReplayConfig)  # the physics (same as the consistency replay)
 
 
 def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -90,7 +110,22 @@ class Truth:
     palm_contact: np.ndarray  # (T,)
     tip_gap: np.ndarray  # (T,5) m
     max_penetration: np.ndarray  # (T,) m
+    object_clearance: np.ndarray  # (T,) m: the object's lowest surface point above the table (z = 0)
     force: np.ndarray  # (T,24,32) N per pixel
+
+
+def part_gaps(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, m: TrueMotion):
+    """Surface gaps (m, < 0 inside) per frame: any link of each finger (T,5), its distal pad (T,5), the palm (T,),
+    and the deepest penetration of any part (T,) (>= 0)."""
+    cap_gap, palm_gap = hand_object_gaps(hand, geom, obj, torch.as_tensor(m.q), torch.as_tensor(m.wrist_pos),
+                                         torch.as_tensor(m.wrist_rot), torch.as_tensor(m.object_pos),
+                                         torch.as_tensor(m.object_rot))
+    fingers = finger_of_body(geom.cap_body)
+    distal = (geom.cap_body - 1) % 4 == 3
+    per = torch.stack([cap_gap[:, fingers == f].amin(1) for f in range(5)], 1)
+    tip = torch.stack([cap_gap[:, (fingers == f) & distal].amin(1) for f in range(5)], 1)
+    pen = torch.maximum(-cap_gap.amin(1), -palm_gap.amin(1)).clamp_min(0.0)
+    return per, tip, palm_gap.amin(1), pen
 
 
 def derive_truth(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, m: TrueMotion, glove: GloveSensor) -> Truth:
@@ -98,15 +133,103 @@ def derive_truth(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, m: TrueMo
     wp, wr = torch.as_tensor(m.wrist_pos), torch.as_tensor(m.wrist_rot)
     op, orr = torch.as_tensor(m.object_pos), torch.as_tensor(m.object_rot)
     fk = hand.chain.fk(q)
-    cap_gap, palm_gap = hand_object_gaps(hand, geom, obj, q, wp, wr, op, orr)
-    fingers = finger_of_body(geom.cap_body)
-    distal = (geom.cap_body - 1) % 4 == 3
-    per = torch.stack([cap_gap[:, fingers == f].amin(1) for f in range(5)], 1)
-    tip = torch.stack([cap_gap[:, (fingers == f) & distal].amin(1) for f in range(5)], 1)
-    pen = torch.maximum(-cap_gap.amin(1), -palm_gap.amin(1)).clamp_min(0.0)
+    per, tip, palm, pen = part_gaps(hand, geom, obj, m)
     return Truth(m, fk.tip_pos.numpy(), fk.tip_quat.numpy(), mat_to_quat(wr).numpy(), mat_to_quat(orr).numpy(),
-                 (tip < CONTACT_GAP).numpy(), (per < CONTACT_GAP).numpy(), (palm_gap.amin(1) < CONTACT_GAP).numpy(),
-                 tip.numpy(), pen.numpy(), glove.forces(hand, obj, q, wp, wr, op, orr))
+                 (tip < CONTACT_GAP).numpy(), (per < CONTACT_GAP).numpy(), (palm < CONTACT_GAP).numpy(),
+                 tip.numpy(), pen.numpy(), object_clearance(obj, m), glove.forces(hand, obj, q, wp, wr, op, orr))
+
+
+def object_clearance(obj: ObjectGeom, m: TrueMotion) -> np.ndarray:
+    """(T,) height of the object's lowest surface sample above the table; about 0 while it rests on it."""
+    low = (obj.cached_samples().numpy() @ m.object_rot.transpose(0, 2, 1))[..., 2].min(1)
+    return m.object_pos[:, 2] + low
+
+
+def simulate_plan(plan: TrueMotion, hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, cfg: SynthConfig
+                  ) -> tuple[TrueMotion, ReplayResult]:
+    """The plan as it happens in physics, and how far the simulated object stays from the planned one."""
+    _, tip, _, _ = part_gaps(hand, geom, obj, plan)
+    intent = HandMotion(plan.fps, plan.q, plan.wrist_pos, mat_to_quat(torch.as_tensor(plan.wrist_rot)).numpy(),
+                        plan.object_pos, mat_to_quat(torch.as_tensor(plan.object_rot)).numpy(), plan.held,
+                        (tip < CONTACT_GAP).numpy())
+    trace = simulate(intent, hand.params, obj.name, cfg.sim)
+    on_plan = object_errors(trace.object_pos, trace.object_quat, intent.object_pos, intent.object_quat, obj.name,
+                            1.0 - cfg.max_off_plan_share)
+    physical = dataclasses.replace(
+        plan, q=trace.hand_q, wrist_pos=trace.palm_pos, wrist_rot=quat_to_mat(torch.as_tensor(trace.palm_quat)).numpy(),
+        object_pos=trace.object_pos, object_rot=quat_to_mat(torch.as_tensor(trace.object_quat)).numpy())
+    return physical, on_plan
+
+
+def recorded_motion(truth: Truth) -> HandMotion:
+    """What the consistency replay reads back from this demo's truth extras."""
+    m = truth.motion
+    return HandMotion(m.fps, m.q, m.wrist_pos, truth.wrist_quat, m.object_pos, truth.object_quat, m.held,
+                      truth.contact)
+
+
+def replays_consistently(truth: Truth, hand: HumanHand, obj: ObjectGeom, cfg: SynthConfig) -> bool:
+    """The consistency replay on the recorded truth: the hand driven along it, the object free, keeps the object
+    within the paper limits of its recorded pose (the replay infers the grip from the recorded joints + squeeze,
+    the generation had the plan's; a grip that held in generation can be too weak on replay)."""
+    motion = recorded_motion(truth)
+    trace = simulate(motion, hand.params, obj.name, cfg.sim)
+    return object_errors(trace.object_pos, trace.object_quat, motion.object_pos, motion.object_quat, obj.name,
+                         cfg.sim.min_frame_share).passed
+
+
+def rejection(on_plan: ReplayResult, truth: Truth, cfg: SynthConfig) -> str | None:
+    """Why a simulated plan is a failed demonstration (None: it is not): the object left the plan, a hand part
+    went deeper than `max_penetration`, or an object off the table was touched by < 2 hand parts (dropped)."""
+    if not on_plan.passed:
+        return "off_plan"
+    if truth.max_penetration.max() > cfg.max_penetration:
+        return "penetration"
+    lifted = truth.object_clearance > LIFTED_CLEARANCE
+    if ((truth.finger_contact.sum(1) + truth.palm_contact)[lifted] < 2).any():
+        return "unsupported"
+    return None
+
+
+@dataclass
+class DemoDraw:
+    """The demonstration kept for one demo index, and how it was found."""
+
+    truth: Truth
+    who: int  # demonstrator
+    rng: np.random.Generator  # the draw's generator, continued for the measurement noise
+    attempts: int
+    accepted: bool  # False: no plan held in physics within max_attempts, the last is kept
+    share_on_plan: float  # of frames the simulated object was within the limits of the plan (1 without physics)
+    rejections: list[str]  # why each earlier (and, if not accepted, the last) attempt failed
+
+
+def plan_rng(seed: int, k: int, attempt: int) -> np.random.Generator:
+    """Attempt 0 keeps the historic [seed, k] stream (same plans as the kinematic generator)."""
+    return np.random.default_rng([seed, k] if attempt == 0 else [seed, k, attempt])
+
+
+def draw_demo(seed: int, k: int, hands: list[HumanHand], geoms: list[HandGeometry], gloves: list[GloveSensor],
+              obj: ObjectGeom, cfg: SynthConfig) -> DemoDraw:
+    """Plan demo k, and (physics on) redraw until the plan holds in physics."""
+    rejections: list[str] = []
+    for attempt in range(cfg.max_attempts if cfg.physics else 1):
+        rng = plan_rng(seed, k, attempt)
+        who = int(rng.integers(cfg.demonstrators))
+        motion = DemoScripter(hands[who], obj, cfg.fps, rng).build()
+        share, why = 1.0, None
+        if cfg.physics:
+            motion, on_plan = simulate_plan(motion, hands[who], geoms[who], obj, cfg)
+            share = on_plan.share_within
+        truth = derive_truth(hands[who], geoms[who], obj, motion, gloves[who])
+        if cfg.physics:
+            why = rejection(on_plan, truth, cfg)
+            if why is None and cfg.require_replay and not replays_consistently(truth, hands[who], obj, cfg):
+                why = "not_replayable"
+        if why is None:
+            break
+        rejections.append(why)
+    return DemoDraw(truth, who, rng, attempt + 1, why is None, share, rejections)
 
 
 def demo_streams(demo_id: str, obj_name: str, truth: Truth, hand: HumanHand, glove: GloveSensor,
@@ -147,6 +270,7 @@ def demo_streams(demo_id: str, obj_name: str, truth: Truth, hand: HumanHand, glo
         "true_palm_contact": ("glove", t, truth.palm_contact.astype(np.int64)),
         "true_tip_gap": ("glove", t, truth.tip_gap),
         "true_penetration": ("glove", t, truth.max_penetration),
+        "true_object_clearance": ("glove", t, truth.object_clearance),
         "true_wrist_pos": ("glove", t, m.wrist_pos),
         "true_wrist_quat": ("glove", t, truth.wrist_quat),
         "true_object_pos": ("glove", t, m.object_pos),
@@ -177,6 +301,17 @@ class Generated:
     calibration: list[Path]
     seconds_per_demo: float
     truths: list[Truth] = field(default_factory=list, repr=False)
+    attempts: list[int] = field(default_factory=list)  # plans drawn per demo
+    accepted: list[bool] = field(default_factory=list)  # per demo: a plan held in physics
+    share_on_plan: list[float] = field(default_factory=list)
+    rejections: list[str] = field(default_factory=list)  # every failed attempt's reason
+
+    def physics_summary(self) -> dict:
+        failed = [p.stem for p, ok in zip(self.demos, self.accepted) if not ok]
+        return {"plan_acceptance_rate": round(sum(self.accepted) / max(sum(self.attempts), 1), 3),
+                "attempts_per_demo": round(float(np.mean(self.attempts)), 2), "max_attempts_used": max(self.attempts),
+                "rejections": {r: self.rejections.count(r) for r in sorted(set(self.rejections))},
+                "physics_failed_demos": failed}
 
 
 def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Path, cfg: SynthConfig = SynthConfig(),
@@ -203,7 +338,7 @@ def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Pat
                                  calibration_streams(f"calib_{k}", gloves[k], cfg, ncfg,
                                                      np.random.default_rng([seed, 1 << 22, k])), cfg.fmt)
                  for k in range(cfg.demonstrators)]
-    paths, truths = [], []
+    paths, truths, draws = [], [], []
     iterator = range(n)
     if progress:
         from tqdm import tqdm
@@ -211,16 +346,16 @@ def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Pat
         iterator = tqdm(iterator, desc=f"synth {object_name}", unit="demo")
     t0 = time.perf_counter()
     for k in iterator:
-        rng = np.random.default_rng([seed, k])
-        who = int(rng.integers(cfg.demonstrators))
-        motion = DemoScripter(hands[who], obj, cfg.fps, rng).build()
-        truth = derive_truth(hands[who], geoms[who], obj, motion, gloves[who])
+        d = draw_demo(seed, k, hands, geoms, gloves, obj, cfg)
         demo_id = f"{object_name}_{seed:03d}_{k:04d}"
-        streams = demo_streams(demo_id, object_name, truth, hands[who], gloves[who], ncfg, cfg, rng)
+        streams = demo_streams(demo_id, object_name, d.truth, hands[d.who], gloves[d.who], ncfg, cfg, d.rng)
         paths.append(write_recording(out / f"{demo_id}.{cfg.fmt}", streams, cfg.fmt))
+        draws.append(d)
         if keep_truth:
-            truths.append(truth)
-    return Generated(paths, cal_paths, (time.perf_counter() - t0) / n, truths)
+            truths.append(d.truth)
+    return Generated(paths, cal_paths, (time.perf_counter() - t0) / n, truths, [d.attempts for d in draws],
+                     [d.accepted for d in draws], [round(d.share_on_plan, 3) for d in draws],
+                     [r for d in draws for r in d.rejections])
 
 
 def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str | Path, work_dir: str | Path,
@@ -234,8 +369,8 @@ def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str
     t0 = time.perf_counter()
     gen = generate(object_name, n, noise, seed, work_dir, cfg, progress)
     summary = import_raw(gen.demos, gen.calibration, out, noise, seed)
-    summary.update({"object": object_name, "n_recordings": n, "noise": noise, "seed": seed,
-                    "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
+    summary.update({"object": object_name, "n_recordings": n, "noise": noise, "seed": seed, "physics": cfg.physics,
+                    **gen.physics_summary(), "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
                     "seconds_total": round(time.perf_counter() - t0, 2)})
     return summary
 
