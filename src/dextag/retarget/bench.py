@@ -35,11 +35,12 @@ def main(argv: list[str]) -> int:
         from dextag.data.store import open_dataset
 
         ds = open_dataset(args.data)
-        tips, wp, wq = [], [], []
+        demos = []
         for d in ds:
-            tips.append(d.fingertip_pos), wp.append(d.wrist_pos), wq.append(d.wrist_quat)
-            if sum(len(x) for x in tips) >= args.frames:
+            demos.append(d)
+            if sum(x.num_frames for x in demos) >= args.frames:
                 break
+        tips, wp, wq = [d.fingertip_pos for d in demos], [d.wrist_pos for d in demos], [d.wrist_quat for d in demos]
     else:  # one random sequence (targets from FK, so the solve has an exact answer)
         g = torch.Generator().manual_seed(args.seed)
         q = hand.lower + (hand.upper - hand.lower) * torch.rand(args.frames, 20, generator=g, dtype=torch.float64)
@@ -57,10 +58,18 @@ def main(argv: list[str]) -> int:
                           for _, _, _, b in retarget_arm_batch(wp[a:a + cfg.arm_batch], wq[a:a + cfg.arm_batch], arm, cfg)])
     t_arm, c_arm = time.perf_counter() - t0, time.process_time() - c0
     n = sum(len(x) for x in tips)
+    extra = {}
+    if args.data:  # the whole `dextag retarget` path: glove gates, grasp-centred palm, squeeze, table clamp
+        from dextag.retarget.reference import retarget_demos
+
+        t0 = time.perf_counter()
+        for a in range(0, len(demos), cfg.arm_batch):
+            retarget_demos(demos[a:a + cfg.arm_batch], hand, arm, cfg)
+        extra["pipeline_frames_per_s"] = round(n / (time.perf_counter() - t0), 1)
     record("retarget", {
         "frames": n, "source": args.data or "random FK targets", "threads": args.threads,
         "frames_per_s": round(n / (t_hand + t_arm), 1), "hand_frames_per_s": round(n / t_hand, 1),
         "arm_frames_per_s": round(n / t_arm, 1), "frames_per_cpu_s": round(n / (c_hand + c_arm), 1), "tip_residual_mean_mm": round(float(res.mean()) * 1000, 2),
-        "arm_unreachable_frames": int(bad.sum()), "demos": len(tips), "note": args.note},
+        "arm_unreachable_frames": int(bad.sum()), "demos": len(tips), **extra, "note": args.note},
         append=not args.no_append)
     return 0
