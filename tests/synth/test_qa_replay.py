@@ -25,10 +25,6 @@ def test_qa_report(clean_hammer, tmp_path):
     assert any(p.suffix == ".png" for p in out.iterdir())
 
 
-@pytest.mark.xfail(reason="data/qa.py counts a frame as lifted when the object's origin is 2 mm above its lowest "
-                          "height in the demo; physically generated demos dip 1-4 mm into the table under the hand and "
-                          "come to rest on another face after the place, so QA needs `true_object_clearance` (the support "
-                          "rule itself is asserted on it in test_synth)", strict=False)
 def test_qa_report_counts_no_support_violations(clean_hammer, tmp_path):
     path, _ = clean_hammer
     out = tmp_path / "qa"

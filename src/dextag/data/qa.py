@@ -94,7 +94,10 @@ def demo_stats(demo, parts) -> dict:
         out["max_penetration_mm"] = float(np.max(ex["true_penetration"]) * 1000)
     if "true_finger_contact" in ex and "true_object_pos" in ex:
         z = np.asarray(ex["true_object_pos"])[:, 2]
-        lifted = z > z.min() + 0.002
+        # off the table: the object's lowest point > 2 mm above it (physical demos dip into the table and come
+        # to rest on another face, so the origin height misleads); older datasets only have the origin
+        lifted = (np.asarray(ex["true_object_clearance"]) > 0.002 if "true_object_clearance" in ex
+                  else z > z.min() + 0.002)
         n_touch = np.asarray(ex["true_finger_contact"]).sum(1) + np.asarray(ex.get("true_palm_contact", 0))
         out["support_violations"] = int((lifted & (n_touch < 2)).sum())
     if "retarget_tip_residual" in ex:
