@@ -36,6 +36,15 @@ def test_physics_in_the_loop_reports_its_draws(fixture, request):
     assert 1 <= summary["attempts_per_demo"] <= summary["max_attempts_used"] <= 8
     assert 0.0 < summary["plan_acceptance_rate"] <= 1.0
     assert len(summary["physics_failed_demos"]) < summary["n_demos"]  # most plans find one that holds in physics
+    from dextag.assets.objects import get_object
+    from dextag.data.qa import demo_stats, flags
+
+    path, _ = request.getfixturevalue(fixture)
+    for demo in open_dataset(path):  # a kept failed demonstration carries its share and QA flags it
+        share = float(demo.extras["plan_share"][0])
+        failed = demo.demo_id in summary["physics_failed_demos"]
+        assert (share < 0.8) <= failed
+        assert any("failed demonstration" in f for f in flags(demo_stats(demo, get_object(demo.object).parts), None)) == (share < 0.8)
 
 
 def test_simulate_leaves_an_untouched_object_at_rest_and_the_palm_on_its_path():

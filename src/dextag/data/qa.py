@@ -90,6 +90,8 @@ def demo_stats(demo, parts) -> dict:
         raw = np.nan_to_num(demo.tactile_raw[none]).clip(0, None)
         out["noncontact_energy_raw"] = float((raw ** 2).sum())
         out["noncontact_energy_corrected"] = float((demo.tactile[none].astype(np.float64) ** 2).sum())
+    if "plan_share" in ex:
+        out["plan_share"] = float(np.min(ex["plan_share"]))
     if "true_penetration" in ex:
         out["max_penetration_mm"] = float(np.max(ex["true_penetration"]) * 1000)
     if "true_finger_contact" in ex and "true_object_pos" in ex:
@@ -106,6 +108,9 @@ def demo_stats(demo, parts) -> dict:
     return out
 
 
+PLAN_SHARE_MIN = 0.8  # = synth's min share of frames on plan for an accepted demonstration
+
+
 def flags(s: dict, replay: dict | None) -> list[str]:
     reasons = []
     if s.get("max_penetration_mm", 0) > PENETRATION_LIMIT * 1000:
@@ -118,6 +123,9 @@ def flags(s: dict, replay: dict | None) -> list[str]:
         reasons.append(f"{s['arm_unreachable']} arm-unreachable frames")
     if (s.get("geom_miss") or 0) > 0.5:
         reasons.append(f"geometric gate misses {100 * s['geom_miss']:.0f} % of true contacts")
+    if s.get("plan_share", 1.0) < PLAN_SHARE_MIN:
+        reasons.append(f"failed demonstration: the planned motion held in physics on only "
+                       f"{100 * s['plan_share']:.0f} % of frames (recorded as simulated)")
     if replay is not None and not replay["passed"]:
         reasons.append(f"physics replay: object within limits on only {100 * replay['share']:.0f} % of frames")
     return reasons

@@ -233,7 +233,8 @@ def draw_demo(seed: int, k: int, hands: list[HumanHand], geoms: list[HandGeometr
 
 
 def demo_streams(demo_id: str, obj_name: str, truth: Truth, hand: HumanHand, glove: GloveSensor,
-                 ncfg: noise_models.NoiseConfig, cfg: SynthConfig, rng: np.random.Generator) -> Streams:
+                 ncfg: noise_models.NoiseConfig, cfg: SynthConfig, rng: np.random.Generator,
+                 plan_share: float = 1.0) -> Streams:
     """Measure a true demo with every device at its own rate and noise; the truth rides along as extras."""
     m = truth.motion
     t = m.t
@@ -278,6 +279,8 @@ def demo_streams(demo_id: str, obj_name: str, truth: Truth, hand: HumanHand, glo
         "true_fingertip_pos": ("glove", t, truth.tip_pos),
         "true_hand_q": ("glove", t, m.q),
         "human_hand": ("glove", t, np.tile(params, (len(t), 1))),
+        # share of frames the simulated object followed the planned motion (< 0.8: a failed demonstration kept)
+        "plan_share": ("glove", t, np.full(len(t), plan_share)),
     }
     return Streams(demo_id=demo_id, object=obj_name, tactile_t=t_tac, tactile=tactile, fingertip_t=t_ft,
                    fingertip_pos=ft_pos, fingertip_quat=ft_quat, fingertip_conf=np.clip(rng.normal(0.95, 0.02, (len(t_ft), 5)), 0.6, 1.0),
@@ -348,7 +351,8 @@ def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Pat
     for k in iterator:
         d = draw_demo(seed, k, hands, geoms, gloves, obj, cfg)
         demo_id = f"{object_name}_{seed:03d}_{k:04d}"
-        streams = demo_streams(demo_id, object_name, d.truth, hands[d.who], gloves[d.who], ncfg, cfg, d.rng)
+        streams = demo_streams(demo_id, object_name, d.truth, hands[d.who], gloves[d.who], ncfg, cfg, d.rng,
+                               d.share_on_plan)
         paths.append(write_recording(out / f"{demo_id}.{cfg.fmt}", streams, cfg.fmt))
         draws.append(d)
         if keep_truth:
