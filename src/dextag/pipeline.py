@@ -35,6 +35,9 @@ class DemoConfig:
     """Synthetic demonstrations to generate."""
     noise: str = "paper"
     """Measurement-noise level of the synthetic glove, tracker and pose estimator."""
+    physics: bool = False
+    """Generate the demos in physics (`dextag data synth`'s default). Off in the demo: redrawing plans until one
+    holds in MuJoCo took ~45 s per hammer demo on the 2-core box (9 min for 12), the kinematic plan 2-3 s."""
     train_task: str | None = None
     """Task the teacher is trained on; default `<object>-pickup` (the short-horizon pickup task fits a CPU budget)."""
     train_budget: str = "49152"
@@ -66,7 +69,7 @@ def stages(cfg: DemoConfig) -> list[Stage]:
     return [
         Stage("synth", "synthetic glove recordings → import → background calibration",
               ["data", "synth", "--object", cfg.object, "--n", s(cfg.n_demos), "--noise", cfg.noise,
-               "--seed", s(cfg.seed), "--out", s(data)], [s(data)]),
+               "--seed", s(cfg.seed), "--out", s(data)] + ([] if cfg.physics else ["--no-physics"]), [s(data)]),
         Stage("validate", "schema validation", ["data", "validate", s(data)], []),
         Stage("inspect", "dataset table", ["data", "inspect", s(data), "--out", s(o / "inspect.md")],
               [s(o / "inspect.md")]),
