@@ -125,6 +125,8 @@ class GloveConfig:
 
     rate: float = 40.0  # glove frame rate
     skin_stiffness: float = 1500.0  # N/m per skin point (soft human pads)
+    layer_margin: float = 0.0005  # m: the sensing layer is pressed from this gap on (= the truth's contact gap);
+    # physically generated contacts are stiff (a hammer grasp sinks ~0.14 mm), so depth alone read nothing
     f_sat: float = 12.0  # N, saturation scale of one cell
     gain_std: float = 0.15  # per-cell gain variation
     crosstalk: float = 0.06  # fraction of the 4-neighbour mean leaking into a cell
@@ -169,11 +171,11 @@ class GloveSensor:
 
     def forces(self, hand: HumanHand, obj, q: Tensor, wrist_pos: Tensor, wrist_rot: Tensor, obj_pos: Tensor,
                obj_rot: Tensor) -> np.ndarray:
-        """Contact force per pixel (T,24,32), N, from skin penetration into the object."""
+        """Contact force per pixel (T,24,32), N, from skin compression: stiffness x (layer_margin - gap)."""
         fk = hand.chain.fk(q)
         bpos, brot = body_frames(fk, wrist_pos, wrist_rot)
         pts = bpos[:, self.points.body] + (brot[:, self.points.body] @ self.points.pos[None, :, :, None]).squeeze(-1)
-        depth = (-obj.sdf_world(pts, obj_pos, obj_rot)).clamp_min(0.0)  # (T,P)
+        depth = (self.cfg.layer_margin - obj.sdf_world(pts, obj_pos, obj_rot)).clamp_min(0.0)  # (T,P)
         force = self.cfg.skin_stiffness * depth
         out = torch.zeros(len(q), 768, dtype=F64).index_add_(1, self.points.pixel, force)
         return out.reshape(-1, 24, 32).numpy()
