@@ -29,7 +29,7 @@ class DemoConfig:
     """Folder for every output of the demo."""
     object: str = "hammer"
     """Object of the synthetic demonstrations. Hammer by default: at this budget its teacher learns to keep the
-    fingertips within their limits on some references (measured 2026-12-17: 69.8 vs 68.7 % replay floor, seed 0);
+    fingertips within their limits on some references (measured 2026-12-17: 66.6 vs 63.4 % replay floor, seed 0);
     on the pen it stays within a point of the floor (results/README.md)."""
     n_demos: int = 12
     """Synthetic demonstrations to generate."""
