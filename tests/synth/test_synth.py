@@ -44,6 +44,8 @@ def test_physics_in_the_loop_reports_its_draws(fixture, request):
         share = float(demo.extras["plan_share"][0])
         failed = demo.demo_id in summary["physics_failed_demos"]
         assert (share < 0.8) <= failed
+        if not failed:  # an accepted demonstration picks the object up
+            assert float(np.max(demo.extras["true_object_clearance"])) >= 0.02
         assert any("failed demonstration" in f for f in flags(demo_stats(demo, get_object(demo.object).parts), None)) == (share < 0.8)
 
 

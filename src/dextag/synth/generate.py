@@ -16,7 +16,7 @@ the demonstrator's intent. The human hand is driven along it in MuJoCo (`replay.
 planned wrist path, finger servos on the planned joints plus the grip squeeze, the object free), and the
 recorded truth is the simulated palm pose, finger joints and object pose; contacts, forces and every measured
 stream derive from those. A plan whose simulated object leaves the paper's limits of the planned pose on more
-than `max_off_plan_share` of the frames, whose simulated truth breaks the clean-demo rules (penetration,
+than `max_off_plan_share` of the frames, whose object never clears the table by `min_lift`, whose simulated truth breaks the clean-demo rules (penetration,
 an off-table object touched by < 2 parts, i.e. a drop), or (`require_replay`) whose recorded truth fails the
 consistency replay, is a failed demonstration: it is redrawn from
 `default_rng([seed, k, attempt])`, at most `max_attempts` times; if none holds, the last is kept and listed in
@@ -69,6 +69,7 @@ class SynthConfig:
     max_attempts: int = 8  # plans drawn per demo until one holds in physics
     max_off_plan_share: float = 0.2  # of frames the simulated object may be outside the limits of the planned pose
     max_penetration: float = 0.003  # m, clean-demo rule on the recorded truth
+    min_lift: float = 0.02  # m: the simulated object must clear the table by this much (every plan picks it up)
     require_replay: bool = True  # the recorded demo must also pass the consistency replay (`replay.replay`)
     sim: ReplayConfig = field(default_factory=ReplayConfig)  # the physics (same as the consistency replay)
 
@@ -180,9 +181,12 @@ def replays_consistently(truth: Truth, hand: HumanHand, obj: ObjectGeom, cfg: Sy
 
 def rejection(on_plan: ReplayResult, truth: Truth, cfg: SynthConfig) -> str | None:
     """Why a simulated plan is a failed demonstration (None: it is not): the object left the plan, a hand part
-    went deeper than `max_penetration`, or an object off the table was touched by < 2 hand parts (dropped)."""
+    went deeper than `max_penetration`, the object never cleared the table by `min_lift`, or an object off the table
+    was touched by < 2 hand parts (dropped)."""
     if not on_plan.passed:
         return "off_plan"
+    if truth.object_clearance.max() < cfg.min_lift:  # a plan whose object never leaves the table stays "on plan"
+        return "not_lifted"
     if truth.max_penetration.max() > cfg.max_penetration:
         return "penetration"
     lifted = truth.object_clearance > LIFTED_CLEARANCE
