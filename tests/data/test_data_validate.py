@@ -104,6 +104,20 @@ def test_rule_fingertip_order(good):
     assert len(problems) == 1 and "a/fingertip_pos: expected fingertips thumb -> little" in problems[0]
 
 
+def test_fingertip_order_tolerates_small_overlaps_only():
+    from dextag.data.validate import FINGER_ORDER_TOL, fingertips_in_order
+
+    fp = np.zeros((4, 5, 3))
+    fp[:, 1:, 1] = [0.03, 0.01, -0.01, -0.03]  # index..little 20 mm apart
+    assert fingertips_in_order(fp)
+    crossed = fp.copy()
+    crossed[:, 2, 1] = 0.03 + FINGER_ORDER_TOL / 2  # middle 3 mm past the index: soft fingers squeezed together
+    assert fingertips_in_order(crossed)
+    crossed[:, 2, 1] = 0.03 + FINGER_ORDER_TOL * 1.5  # 9 mm past it: crossed (or swapped channels)
+    assert not fingertips_in_order(crossed)
+    assert not fingertips_in_order(fp, tol=-0.025)  # tol < 0 demands a minimum spacing
+
+
 def test_rule_object_in_catalogue(good):
     problems = _edit(good, lambda f: f["demos/b"].attrs.__setitem__("object", "banana"))
     assert len(problems) == 1 and "b/@object: expected an object of the catalogue" in problems[0]

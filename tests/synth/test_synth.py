@@ -33,7 +33,9 @@ def test_clean_demos_meet_penetration_and_support_rules(fixture, request):
 def test_physics_in_the_loop_reports_its_draws(fixture, request):
     _, summary = request.getfixturevalue(fixture)
     assert summary["physics"] is True
-    assert 1 <= summary["attempts_per_demo"] <= summary["max_attempts_used"] <= 8
+    from dextag.synth.generate import SynthConfig
+
+    assert 1 <= summary["attempts_per_demo"] <= summary["max_attempts_used"] <= SynthConfig().max_attempts
     assert 0.0 < summary["plan_acceptance_rate"] <= 1.0
     assert len(summary["physics_failed_demos"]) < summary["n_demos"]  # most plans find one that holds in physics
     from dextag.assets.objects import get_object
@@ -74,6 +76,59 @@ def test_simulate_leaves_an_untouched_object_at_rest_and_the_palm_on_its_path():
     assert np.abs(trace.object_pos - o_pos.numpy()).max() < 1e-3  # resting, nothing touches it
     assert np.linalg.norm(trace.palm_pos - wrist, axis=1).max() < 2e-3  # the palm weld follows the wrist path
     assert np.abs(trace.hand_q).max() < 0.05  # the finger servos hold the commanded (zero) joints
+
+
+def _resting_pen_motion(T: int, lift: float):
+    """A pen resting on the table, an open hand passing above it, and a plan that lifts the pen by `lift` m."""
+    import torch
+
+    from dextag.assets.objects import get_object
+    from dextag.geometry import mat_to_quat
+    from dextag.synth.human_hand import HumanHand, HumanHandParams
+    from dextag.synth.object_geom import ObjectGeom
+    from dextag.synth.replay import HandMotion
+    from dextag.synth.script import DemoScripter
+
+    torch.set_num_threads(1)
+    obj = ObjectGeom.from_spec("pen", get_object("pen"))
+    s = DemoScripter(HumanHand.build(HumanHandParams()), obj, 50.0, np.random.default_rng(0))
+    o_pos, o_rot = s._rest_pose(np.zeros(2), np.pi / 2)
+    ramp = np.linspace(0, 1, T)[:, None]
+    wrist = np.array([-0.2, 0.0, 0.15]) + ramp * np.array([0.0, 0.05, 0.0])
+    return HandMotion(50.0, np.zeros((T, 20)), wrist, np.tile([1.0, 0.0, 0.0, 0.0], (T, 1)),
+                      o_pos.numpy() + ramp * np.array([0.0, 0.0, lift]), np.tile(mat_to_quat(o_rot).numpy(), (T, 1)),
+                      np.zeros((T, 5), bool), np.zeros((T, 5), bool))
+
+
+def test_max_off_frames_hand_computed():
+    from dextag.synth.generate import max_off_frames
+
+    assert max_off_frames(10, 0.8) == 2  # 8 of 10 within still passes
+    assert max_off_frames(11, 0.8) == 2  # 8.8 -> 9 within needed
+    assert max_off_frames(5, 0.8) == 1
+    assert max_off_frames(100, 1.0) == 0
+
+
+def test_simulate_stops_early_once_the_plan_cannot_pass():
+    from dextag.synth.human_hand import HumanHandParams
+    from dextag.synth.replay import object_errors, simulate
+
+    T = 60
+    motion = _resting_pen_motion(T, lift=0.3)  # the plan lifts the pen 30 cm; nothing touches it: off plan
+    full = simulate(motion, HumanHandParams(), "pen")
+    early = simulate(motion, HumanHandParams(), "pen", max_off_frames=5, check_every=10)
+    assert full.stopped_at is None and early.stopped_at is not None and early.stopped_at < T
+    k = early.stopped_at
+    np.testing.assert_array_equal(early.object_pos[:k], full.object_pos[:k])  # the same physics up to the stop
+    for trace in (full, early):
+        res = object_errors(trace.object_pos, trace.object_quat, motion.object_pos, motion.object_quat, "pen", 0.8)
+        assert not res.passed and int((~res.within).sum()) > 5
+    # a plan that holds is simulated to its end and unchanged by the limit
+    still = _resting_pen_motion(T, lift=0.0)
+    a = simulate(still, HumanHandParams(), "pen")
+    b = simulate(still, HumanHandParams(), "pen", max_off_frames=0, check_every=10)
+    assert b.stopped_at is None
+    np.testing.assert_array_equal(a.object_pos, b.object_pos)
 
 
 def test_clean_dataset_validates_and_has_no_measurement_noise(clean_pen):

@@ -15,6 +15,9 @@ from dextag.data.layout import GloveLayout, load_layout
 
 QUAT_NORM_TOL = 1e-3  # | |q| - 1 | allowed
 FPS_REL_TOL = 1e-3  # |dt - 1/fps| <= FPS_REL_TOL / fps
+# m: adjacent fingertips (index..little) may overlap sideways by this much on average (soft fingers squeezed
+# together in a power grasp); swapped EMF channels reverse them by a whole finger spacing, ~18-20 mm
+FINGER_ORDER_TOL = 0.006
 FORMAT = "dextag-demos"
 
 
@@ -119,12 +122,17 @@ def check_demo(arrays: Mapping[str, np.ndarray], attrs: Mapping, where: str,
             problems.append(f"{where}/phase: expected labels in 0..{len(PHASES) - 1} ({', '.join(PHASES)}), "
                             f"found {int(ph.min())}..{int(ph.max())}")
     fp = good.get("fingertip_pos")
-    if fp is not None and np.isfinite(fp).all():
-        lateral = fp[:, 1:, 1].mean(axis=0)  # mean +y (thumb side) of index, middle, ring, little
-        if not (np.diff(lateral) < 0).all():
-            problems.append(f"{where}/fingertip_pos: expected fingertips thumb -> little (index..little at decreasing "
-                            f"wrist-frame y), found mean y {np.round(lateral, 4).tolist()}")
+    if fp is not None and np.isfinite(fp).all() and not fingertips_in_order(fp):
+        problems.append(f"{where}/fingertip_pos: expected fingertips thumb -> little (index..little at decreasing "
+                        f"wrist-frame y, overlaps up to {FINGER_ORDER_TOL * 1000:g} mm), found mean y "
+                        f"{np.round(fp[:, 1:, 1].mean(axis=0), 4).tolist()}")
     return problems
+
+
+def fingertips_in_order(fingertip_pos: np.ndarray, tol: float = FINGER_ORDER_TOL) -> bool:
+    """Index..little (T,5,3 wrist frame, thumb first) at decreasing mean y, each pair overlapping by < `tol` m."""
+    lateral = np.asarray(fingertip_pos)[:, 1:, 1].mean(axis=0)  # mean +y (thumb side) of index, middle, ring, little
+    return bool((np.diff(lateral) < tol).all())
 
 
 def check_background(bg: object, where: str, layout: GloveLayout | None = None) -> list[str]:

@@ -17,7 +17,7 @@ planned wrist path, finger servos on the planned joints plus the grip squeeze, t
 recorded truth is the simulated palm pose, finger joints and object pose; contacts, forces and every measured
 stream derive from those. A plan whose simulated object leaves the paper's limits of the planned pose on more
 than `max_off_plan_share` of the frames, whose object never clears the table by `min_lift`, whose simulated truth breaks the clean-demo rules (penetration,
-an off-table object touched by < 2 parts, i.e. a drop), or (`require_replay`) whose recorded truth fails the
+an off-table object touched by < 2 parts, i.e. a drop; fingertips pushed across each other), or (`require_replay`) whose recorded truth fails the
 consistency replay, is a failed demonstration: it is redrawn from
 `default_rng([seed, k, attempt])`, at most `max_attempts` times; if none holds, the last is kept and listed in
 the summary's `physics_failed_demos`.
@@ -26,6 +26,7 @@ the summary's `physics_failed_demos`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ import torch
 
 from dextag.constants import DEMO_FPS
 from dextag.data.recording import Streams
+from dextag.data.validate import FINGER_ORDER_TOL, fingertips_in_order
 from dextag.data.recording_gen import write_recording
 from dextag.errors import DextagError
 from dextag.geometry import mat_to_quat, quat_conj, quat_mul, quat_apply, quat_slerp, quat_to_mat
@@ -66,7 +68,8 @@ class SynthConfig:
     calibration_seconds: float = 1.0  # per calibration pose
     fmt: str = "jsonl"
     physics: bool = True  # record the plan as simulated in MuJoCo (False: the kinematic plan itself)
-    max_attempts: int = 8  # plans drawn per demo until one holds in physics
+    max_attempts: int = 12  # plans drawn per demo until one holds in physics (hammer: ~13 % of plans hold; 8
+    # attempts left ~1/3 of hammer demos failed, 12 about 1/5; a rejected plan stops simulating once it cannot pass)
     max_off_plan_share: float = 0.2  # of frames the simulated object may be outside the limits of the planned pose
     max_penetration: float = 0.003  # m, clean-demo rule on the recorded truth
     min_lift: float = 0.02  # m: the simulated object must clear the table by this much (every plan picks it up)
@@ -146,14 +149,21 @@ def object_clearance(obj: ObjectGeom, m: TrueMotion) -> np.ndarray:
     return m.object_pos[:, 2] + low
 
 
-def simulate_plan(plan: TrueMotion, hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, cfg: SynthConfig
-                  ) -> tuple[TrueMotion, ReplayResult]:
-    """The plan as it happens in physics, and how far the simulated object stays from the planned one."""
+def max_off_frames(n_frames: int, min_share: float) -> int:
+    """The most frames outside the limits a run of `n_frames` may have and still keep `min_share` of them within."""
+    return n_frames - math.ceil(min_share * n_frames - 1e-9)
+
+
+def simulate_plan(plan: TrueMotion, hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, cfg: SynthConfig,
+                  stop_early: bool = False) -> tuple[TrueMotion, ReplayResult]:
+    """The plan as it happens in physics, and how far the simulated object stays from the planned one.
+    `stop_early`: stop simulating once the plan can no longer pass (the trace is then only good for rejecting it)."""
     _, tip, _, _ = part_gaps(hand, geom, obj, plan)
     intent = HandMotion(plan.fps, plan.q, plan.wrist_pos, mat_to_quat(torch.as_tensor(plan.wrist_rot)).numpy(),
                         plan.object_pos, mat_to_quat(torch.as_tensor(plan.object_rot)).numpy(), plan.held,
                         (tip < CONTACT_GAP).numpy())
-    trace = simulate(intent, hand.params, obj.name, cfg.sim)
+    limit = max_off_frames(len(plan.q), 1.0 - cfg.max_off_plan_share) if stop_early else None
+    trace = simulate(intent, hand.params, obj.name, cfg.sim, max_off_frames=limit)
     on_plan = object_errors(trace.object_pos, trace.object_quat, intent.object_pos, intent.object_quat, obj.name,
                             1.0 - cfg.max_off_plan_share)
     physical = dataclasses.replace(
@@ -174,15 +184,16 @@ def replays_consistently(truth: Truth, hand: HumanHand, obj: ObjectGeom, cfg: Sy
     within the paper limits of its recorded pose (the replay infers the grip from the recorded joints + squeeze,
     the generation had the plan's; a grip that held in generation can be too weak on replay)."""
     motion = recorded_motion(truth)
-    trace = simulate(motion, hand.params, obj.name, cfg.sim)
+    trace = simulate(motion, hand.params, obj.name, cfg.sim,
+                     max_off_frames=max_off_frames(len(motion.q), cfg.sim.min_frame_share))
     return object_errors(trace.object_pos, trace.object_quat, motion.object_pos, motion.object_quat, obj.name,
                          cfg.sim.min_frame_share).passed
 
 
 def rejection(on_plan: ReplayResult, truth: Truth, cfg: SynthConfig) -> str | None:
     """Why a simulated plan is a failed demonstration (None: it is not): the object left the plan, a hand part
-    went deeper than `max_penetration`, the object never cleared the table by `min_lift`, or an object off the table
-    was touched by < 2 hand parts (dropped)."""
+    went deeper than `max_penetration`, the object never cleared the table by `min_lift`, an object off the table
+    was touched by < 2 hand parts (dropped), or the object pushed one fingertip across its neighbour."""
     if not on_plan.passed:
         return "off_plan"
     if truth.object_clearance.max() < cfg.min_lift:  # a plan whose object never leaves the table stays "on plan"
@@ -192,6 +203,10 @@ def rejection(on_plan: ReplayResult, truth: Truth, cfg: SynthConfig) -> str | No
     lifted = truth.object_clearance > LIFTED_CLEARANCE
     if ((truth.finger_contact.sum(1) + truth.palm_contact)[lifted] < 2).any():
         return "unsupported"
+    # the human model's fingers do not collide with each other: an object can push one across its neighbour, a
+    # recording the importer rejects (validate.fingertips_in_order); half the tolerance leaves room for EMF noise
+    if not fingertips_in_order(truth.tip_pos, FINGER_ORDER_TOL / 2):
+        return "crossed_fingers"
     return None
 
 
@@ -217,14 +232,19 @@ def draw_demo(seed: int, k: int, hands: list[HumanHand], geoms: list[HandGeometr
               obj: ObjectGeom, cfg: SynthConfig) -> DemoDraw:
     """Plan demo k, and (physics on) redraw until the plan holds in physics."""
     rejections: list[str] = []
-    for attempt in range(cfg.max_attempts if cfg.physics else 1):
+    attempts = cfg.max_attempts if cfg.physics else 1
+    for attempt in range(attempts):
         rng = plan_rng(seed, k, attempt)
         who = int(rng.integers(cfg.demonstrators))
         motion = DemoScripter(hands[who], obj, cfg.fps, rng).build()
         share, why = 1.0, None
         if cfg.physics:
-            motion, on_plan = simulate_plan(motion, hands[who], geoms[who], obj, cfg)
+            last = attempt == attempts - 1  # the last plan is kept even if it fails: simulate all of it
+            motion, on_plan = simulate_plan(motion, hands[who], geoms[who], obj, cfg, stop_early=not last)
             share = on_plan.share_within
+            if not on_plan.passed and not last:  # the first rule of `rejection`; no truth needed to reject
+                rejections.append("off_plan")
+                continue
         truth = derive_truth(hands[who], geoms[who], obj, motion, gloves[who])
         if cfg.physics:
             why = rejection(on_plan, truth, cfg)

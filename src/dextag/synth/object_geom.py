@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from dextag.geometry import quat_apply, quat_to_mat
-from dextag.tactile.sdf import object_sdf
+from dextag.tactile.sdf import compile_parts, object_sdf
 
 Tensor = torch.Tensor
 
@@ -57,7 +57,11 @@ class ObjectGeom:
 
     def sdf(self, points_obj: Tensor) -> Tensor:
         """points (…,3) in the object frame -> signed distance (…,) m, negative inside."""
-        return object_sdf(self.parts, points_obj)
+        key = (points_obj.device, points_obj.dtype)
+        cache = self.__dict__.setdefault("_compiled", {})  # compiling the parts costs ~6 % of a synthetic demo
+        if key not in cache:
+            cache[key] = compile_parts(self.parts, *key)
+        return object_sdf(cache[key], points_obj)
 
     def sdf_world(self, points: Tensor, obj_pos: Tensor, obj_rot: Tensor) -> Tensor:
         """points (N,P,3) world, object pose pos (N,3), rot (N,3,3) -> (N,P)."""

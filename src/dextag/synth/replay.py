@@ -91,6 +91,7 @@ class SimTrace:
     hand_q: np.ndarray  # (T,20)
     palm_pos: np.ndarray  # (T,3)
     palm_quat: np.ndarray  # (T,4)
+    stopped_at: int | None = None  # `simulate(max_off_frames=...)` stopped before this frame (None: ran to the end)
 
 
 @dataclass
@@ -220,10 +221,14 @@ def _ramp(on: np.ndarray, frames: float) -> np.ndarray:
     return w
 
 
-def simulate(motion: HandMotion, params: HumanHandParams, object_name: str, cfg: ReplayConfig = ReplayConfig()
-             ) -> SimTrace:
+def simulate(motion: HandMotion, params: HumanHandParams, object_name: str, cfg: ReplayConfig = ReplayConfig(),
+             max_off_frames: int | None = None, check_every: int = 25) -> SimTrace:
     """Drive the hand along `motion` (palm weld target, finger servos + squeeze), the object free from its frame-0
-    pose; record every frame. Targets are interpolated linearly (slerp for the wrist) over the physics substeps."""
+    pose; record every frame. Targets are interpolated linearly (slerp for the wrist) over the physics substeps.
+
+    `max_off_frames`: stop early (checked every `check_every` frames) once more than this many frames had the object
+    outside the paper's limits of `motion`'s object pose; the result can then no longer pass, and the frames not
+    simulated are left at the last simulated state (`SimTrace.stopped_at` says where it stopped)."""
     model = build_replay_model(params, object_name, cfg)
     data = mujoco.MjData(model)
     wp, wq, q = motion.wrist_pos, motion.wrist_quat, motion.q
@@ -249,15 +254,26 @@ def simulate(motion: HandMotion, params: HumanHandParams, object_name: str, cfg:
 
     record(0)
     u = torch.arange(1, sub + 1, dtype=torch.float64) / sub  # substep fractions
+    # every substep's wrist orientation in one batched slerp ((T-1) x sub): per-frame calls cost ~10 % of a demo
+    quats = quat_slerp(torch.as_tensor(wq[:-1])[:, None].expand(T - 1, sub, 4),
+                       torch.as_tensor(wq[1:])[:, None].expand(T - 1, sub, 4), u.expand(T - 1, sub)).numpy()
+    fractions = u.numpy()
     for k in range(1, T):
-        quats = quat_slerp(torch.as_tensor(wq[k - 1]).expand(sub, 4), torch.as_tensor(wq[k]).expand(sub, 4), u).numpy()
         for s in range(sub):
-            a = float(u[s])
+            a = fractions[s]
             data.mocap_pos[0] = (1 - a) * wp[k - 1] + a * wp[k]
-            data.mocap_quat[0] = quats[s]
+            data.mocap_quat[0] = quats[k - 1, s]
             data.ctrl[:] = (1 - a) * q_cmd[k - 1] + a * q_cmd[k]
             mujoco.mj_step(model, data)
         record(k)
+        if max_off_frames is not None and (k % check_every == 0) and k < T - 1:
+            done = object_errors(trace.object_pos[:k + 1], _unit(trace.object_quat[:k + 1]), motion.object_pos[:k + 1],
+                                 motion.object_quat[:k + 1], object_name, 0.0)
+            if int((~done.within).sum()) > max_off_frames:
+                for arr in (trace.object_pos, trace.object_quat, trace.hand_q, trace.palm_pos, trace.palm_quat):
+                    arr[k + 1:] = arr[k]
+                trace.stopped_at = k + 1
+                break
     trace.object_quat[:], trace.palm_quat[:] = _unit(trace.object_quat), _unit(trace.palm_quat)
     return trace
 
