@@ -96,3 +96,35 @@ def test_jit_and_onnx_export_match_torch(tmp_path):
     assert [i.name for i in sess.get_inputs()] == ["obs", "future"]
     out = sess.run(None, {"obs": obs["policy"][:1].numpy(), "future": obs["future"][:1].numpy()})[0]
     np.testing.assert_allclose(out, expected[:1].numpy(), atol=1e-5)
+
+
+def test_correlated_noise_is_ar1_in_rollouts_and_white_in_updates():
+    from dextag.rl.models import CorrelatedGaussianDistribution
+
+    torch.manual_seed(0)
+    dist = CorrelatedGaussianDistribution(3, init_std=0.5, correlation=0.9)
+    mean = torch.full((4000, 3), 2.0)
+    samples = []
+    with torch.inference_mode():  # rollouts: one row per env, the noise state carries over
+        for _ in range(50):
+            dist.update(mean)
+            samples.append(dist.sample())
+    eps = (torch.stack(samples) - 2.0) / 0.5  # (T, N, 3)
+    lag1 = (eps[1:] * eps[:-1]).mean() / eps.var()
+    assert abs(float(lag1) - 0.9) < 0.02  # AR(1) with c = 0.9
+    assert abs(float(eps.std()) - 1.0) < 0.02  # the marginal stays N(mean, std^2)
+    dist.update(mean)
+    a, b = dist.sample(), dist.sample()  # outside inference mode (PPO's update): fresh white noise
+    assert abs(float(((a - 2) * (b - 2)).mean()) / 0.25) < 0.05
+    with pytest.raises(ValueError):
+        CorrelatedGaussianDistribution(3, correlation=1.0)
+
+
+def test_correlation_zero_is_rsl_rl_gaussian_in_the_config():
+    from dextag.rl.config import TrainConfig, rsl_rl_cfg
+
+    cfg = TrainConfig(refs="x.h5", task="pen-pickup")
+    assert rsl_rl_cfg(cfg)["actor"]["distribution_cfg"]["class_name"] == "GaussianDistribution"
+    cfg.model.noise_correlation = 0.8
+    d = rsl_rl_cfg(cfg)["actor"]["distribution_cfg"]
+    assert d["class_name"].endswith("CorrelatedGaussianDistribution") and d["correlation"] == 0.8

@@ -31,6 +31,7 @@ class TrainArgs:
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0 (evaluation's start); rest RSI
     model: str | None = None  # network sizes: paper (~1.6 M actor parameters) | small; default: the budget's
     init_std: float | None = None  # initial action noise (normalised units); default: the model preset's
+    noise_correlation: float = 0.0  # AR(1) coefficient of the exploration noise per control step (0: white)
     reward_scale: float = TrainConfig.reward_scale  # env reward x this for the learner
     out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
     resume: str | None = None  # RUN folder to continue
@@ -57,6 +58,8 @@ def main(argv: list[str]) -> int:
         model = model_preset(args.model or resolve_budget(args.budget).model)
         if args.init_std is not None:
             model = dataclasses.replace(model, init_std=args.init_std)
+        if args.noise_correlation:
+            model = dataclasses.replace(model, noise_correlation=args.noise_correlation)
         cfg = TrainConfig(refs=args.refs, task=args.task or args.object, variant=args.variant, seed=args.seed,
                           split=args.split, budget=args.budget, num_envs=args.num_envs, device=args.device,
                           env_factory=args.env_factory, save_every_s=args.save_every_s,

@@ -54,6 +54,7 @@ class ModelConfig:
     tcn_layers: int = 3
     tcn_latent: int = 128
     init_std: float = 0.3  # action noise in normalised joint units ([-1, 1] spans the joint range)
+    noise_correlation: float = 0.0  # AR(1) coefficient of the rollout noise per control step (0: white, rsl_rl's)
     obs_normalization: bool = True
 
 
@@ -173,7 +174,10 @@ def rsl_rl_cfg(cfg: TrainConfig, run_name: str = "") -> dict:
             "tcn_kernel": m.tcn_kernel,
             "tcn_layers": m.tcn_layers,
             "tcn_latent": m.tcn_latent,
-            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": m.init_std},
+            "distribution_cfg": ({"class_name": "GaussianDistribution", "init_std": m.init_std}
+                                 if m.noise_correlation == 0.0 else
+                                 {"class_name": "dextag.rl.models:CorrelatedGaussianDistribution",
+                                  "init_std": m.init_std, "correlation": m.noise_correlation}),
         },
         "critic": {
             "class_name": "dextag.rl.models:TactileMLPCritic",

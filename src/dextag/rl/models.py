@@ -4,6 +4,7 @@
   16-frame future reference window]. It subclasses rsl_rl's `MLPModel`, so it keeps the Gaussian
   distribution, PPO's normaliser updates and the JIT / ONNX export paths of `OnPolicyRunner`.
 - `TactileMLPCritic`: rsl_rl's MLP critic whose tactile slices skip the empirical normaliser.
+- `CorrelatedGaussianDistribution`: rsl_rl's Gaussian whose rollout noise is AR(1) over control steps.
 
 Tactile maps are forces in N, mostly exactly 0: an empirical normaliser would blow a rare contact on a
 pixel with std ~ 0 up to ~100. They are compressed with `log1p` instead (monotone, 0 -> 0) and left out of
@@ -19,7 +20,7 @@ import copy
 import torch
 import torch.nn as nn
 from rsl_rl.models import MLPModel
-from rsl_rl.modules import EmpiricalNormalization, HiddenState
+from rsl_rl.modules import EmpiricalNormalization, GaussianDistribution, HiddenState
 from tensordict import TensorDict
 
 
@@ -230,3 +231,33 @@ class TactileMLPCritic(MLPModel):
 def parameter_count(module: nn.Module) -> int:
     """Number of trainable parameters (the distribution's std included)."""
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
+
+
+class CorrelatedGaussianDistribution(GaussianDistribution):
+    """rsl_rl's diagonal Gaussian whose rollout samples carry AR(1) noise: eps_t = c eps_{t-1} + sqrt(1 - c^2) eta_t.
+
+    Why: white noise at the 20 Hz control rate is filtered out by the PD servos and the arm's inertia, so it
+    rarely tries a sustained change such as a firmer grip for the ~1 s a lift takes. Each sample's marginal stays
+    N(mean, std^2), and PPO keeps using the per-step marginal likelihood (as colored-noise exploration
+    does in practice), so `correlation` 0 is exactly rsl_rl's Gaussian. The noise state is kept only for
+    rollout batches (inference mode, one row per env); PPO's update calls draw white noise and leave it alone.
+    """
+
+    def __init__(self, output_dim: int, init_std: float = 1.0, correlation: float = 0.0, **kwargs) -> None:
+        if not 0.0 <= correlation < 1.0:
+            raise ValueError(f"correlation: expected 0 <= c < 1, found {correlation}")
+        super().__init__(output_dim, init_std=init_std, **kwargs)
+        self.correlation = float(correlation)
+        self._eps: torch.Tensor | None = None
+
+    def sample(self) -> torch.Tensor:
+        dist = self._distribution
+        fresh = torch.randn_like(dist.mean)
+        if self.correlation == 0.0 or not torch.is_inference_mode_enabled():
+            return dist.mean + dist.stddev * fresh
+        c = self.correlation
+        if self._eps is None or self._eps.shape != fresh.shape:
+            self._eps = fresh  # stationary from the first step
+        else:
+            self._eps = c * self._eps + (1.0 - c * c) ** 0.5 * fresh
+        return dist.mean + dist.stddev * self._eps
