@@ -176,10 +176,24 @@ def test_same_seed_same_data(tmp_path):
         np.testing.assert_array_equal(getattr(da, name), getattr(db, name))
 
 
+def test_workers_do_not_change_the_data(tmp_path):
+    from dextag.synth.generate import SynthConfig, generate
+
+    cfg = SynthConfig(demonstrators=2, physics=False)  # the kinematic plan: the same code path, seconds per demo
+    one = generate("pen", 3, "paper", 5, tmp_path / "one", cfg, progress=False)
+    two = generate("pen", 3, "paper", 5, tmp_path / "two", cfg, progress=False, workers=2)
+    assert [p.name for p in one.demos] == [p.name for p in two.demos]
+    for a, b in zip(one.demos + one.calibration, two.demos + two.calibration):
+        assert a.read_bytes() == b.read_bytes()
+    assert one.attempts == two.attempts and one.share_on_plan == two.share_on_plan
+
+
 def test_synth_cli_rejects_bad_input(tmp_path, capsys):
     assert dextag(["data", "synth", "--object", "pen", "--n", "0", "--out", str(tmp_path / "x.h5")]) == 2
     assert "expected a positive number" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+    assert dextag(["data", "synth", "--n", "2", "--workers", "0", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "--workers: expected >= 1" in capsys.readouterr().err
 
 
 def test_pickup_grasp_on_the_table_keeps_the_pads_above_it():

@@ -39,6 +39,8 @@ class SynthArgs:
     """record the plan as simulated in MuJoCo (the object free); --no-physics: the kinematic plan itself"""
     max_attempts: int = SynthConfig.max_attempts
     """plans drawn per demo until one keeps the simulated object within the paper limits of the plan"""
+    workers: int = 1
+    """processes drawing demos in parallel (the files do not depend on it)"""
 
 
 def main(argv: list[str]) -> int:
@@ -54,7 +56,9 @@ def main(argv: list[str]) -> int:
     raw = args.raw_dir or args.out.with_suffix(".raw")
     cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format, physics=args.physics,
                       max_attempts=args.max_attempts)
-    summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg)
+    if args.workers < 1:
+        raise DextagError(f"--workers: expected >= 1, found {args.workers}")
+    summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg, workers=args.workers)
     resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                 "config": dataclasses.asdict(cfg), "summary": summary}
     write_text_atomic(args.out.with_suffix(".synth.json"), json.dumps(resolved, indent=1, default=str))

@@ -341,53 +341,108 @@ class Generated:
                 "physics_failed_demos": failed}
 
 
+@dataclass
+class _Context:
+    """What every demo of a dataset shares (deterministic from the seed: each worker process rebuilds it)."""
+
+    object_name: str
+    noise: str
+    seed: int
+    out: Path
+    cfg: SynthConfig
+    obj: ObjectGeom
+    hands: list[HumanHand]
+    gloves: list[GloveSensor]
+    geoms: list[HandGeometry]
+    ncfg: noise_models.NoiseConfig
+
+    @classmethod
+    def build(cls, object_name: str, noise: str, seed: int, out: Path, cfg: SynthConfig) -> "_Context":
+        from dextag.assets.objects import get_object
+
+        torch.set_num_threads(1)  # small tensors: threads only add contention on a shared CPU
+        obj = ObjectGeom.from_spec(object_name, get_object(object_name))
+        root = np.random.default_rng([seed, 1 << 20])
+        hands = [HumanHand.build(HumanHandParams.sample(root)) for _ in range(cfg.demonstrators)]
+        gloves = [GloveSensor.build(h, cfg.glove, np.random.default_rng([seed, 1 << 21])) for h in hands]
+        return cls(object_name, noise, seed, out, cfg, obj, hands, gloves, [HandGeometry.of(h) for h in hands],
+                   noise_models.noise_config(noise))
+
+    def demo(self, k: int, keep_truth: bool = False) -> tuple[Path, DemoDraw]:
+        """Draw, measure and write demo k (its randomness comes from [seed, k, attempt] only)."""
+        d = draw_demo(self.seed, k, self.hands, self.geoms, self.gloves, self.obj, self.cfg)
+        demo_id = f"{self.object_name}_{self.seed:03d}_{k:04d}"
+        streams = demo_streams(demo_id, self.object_name, d.truth, self.hands[d.who], self.gloves[d.who], self.ncfg,
+                               self.cfg, d.rng, d.share_on_plan)
+        path = write_recording(self.out / f"{demo_id}.{self.cfg.fmt}", streams, self.cfg.fmt)
+        if not keep_truth:
+            d = dataclasses.replace(d, truth=None, rng=None)  # what goes back to the parent stays small
+        return path, d
+
+
+_WORKER: _Context | None = None
+
+
+def _worker_init(*args) -> None:
+    global _WORKER
+    _WORKER = _Context.build(*args)
+
+
+def _worker_demo(k: int) -> tuple[Path, DemoDraw]:
+    return _WORKER.demo(k)
+
+
 def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Path, cfg: SynthConfig = SynthConfig(),
-             progress: bool = True, keep_truth: bool = False) -> Generated:
-    """Write n demo recordings and one calibration recording per demonstrator under `out_dir`."""
+             progress: bool = True, keep_truth: bool = False, workers: int = 1) -> Generated:
+    """Write n demo recordings and one calibration recording per demonstrator under `out_dir`.
+
+    `workers` > 1 draws the demos in that many processes; every demo depends on [seed, k] only, so the files are
+    the same for any number of workers."""
     if object_name not in PLANS:
         raise DextagError(f"--object: expected one of {', '.join(PLANS)}, found {object_name!r}")
     if n < 1:
         raise DextagError(f"--n: expected a positive number of demos, found {n}")
-    from dextag.assets.objects import get_object
-
-    torch.set_num_threads(1)  # small tensors: threads only add contention on a shared CPU
-    ncfg = noise_models.noise_config(noise)
+    if workers < 1:
+        raise DextagError(f"--workers: expected >= 1, found {workers}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    obj = ObjectGeom.from_spec(object_name, get_object(object_name))
-    root = np.random.default_rng([seed, 1 << 20])
-    hands = [HumanHand.build(HumanHandParams.sample(root)) for _ in range(cfg.demonstrators)]
-    glove_rng = np.random.default_rng([seed, 1 << 21])
-    gloves = [GloveSensor.build(h, cfg.glove, np.random.default_rng([seed, 1 << 21])) for h in hands]
-    del glove_rng
-    geoms = [HandGeometry.of(h) for h in hands]
+    ctx = _Context.build(object_name, noise, seed, out, cfg)
     cal_paths = [write_recording(out / f"calib_{k}.{cfg.fmt}",
-                                 calibration_streams(f"calib_{k}", gloves[k], cfg, ncfg,
+                                 calibration_streams(f"calib_{k}", ctx.gloves[k], cfg, ctx.ncfg,
                                                      np.random.default_rng([seed, 1 << 22, k])), cfg.fmt)
                  for k in range(cfg.demonstrators)]
-    paths, truths, draws = [], [], []
-    iterator = range(n)
+    bar = None
     if progress:
         from tqdm import tqdm
 
-        iterator = tqdm(iterator, desc=f"synth {object_name}", unit="demo")
+        bar = tqdm(total=n, desc=f"synth {object_name}", unit="demo")
     t0 = time.perf_counter()
-    for k in iterator:
-        d = draw_demo(seed, k, hands, geoms, gloves, obj, cfg)
-        demo_id = f"{object_name}_{seed:03d}_{k:04d}"
-        streams = demo_streams(demo_id, object_name, d.truth, hands[d.who], gloves[d.who], ncfg, cfg, d.rng,
-                               d.share_on_plan)
-        paths.append(write_recording(out / f"{demo_id}.{cfg.fmt}", streams, cfg.fmt))
-        draws.append(d)
-        if keep_truth:
-            truths.append(d.truth)
-    return Generated(paths, cal_paths, (time.perf_counter() - t0) / n, truths, [d.attempts for d in draws],
+    results: dict[int, tuple[Path, DemoDraw]] = {}
+    if workers == 1 or n == 1 or keep_truth:
+        for k in range(n):
+            results[k] = ctx.demo(k, keep_truth)
+            bar and bar.update()
+    else:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        with cf.ProcessPoolExecutor(max_workers=min(workers, n), mp_context=mp.get_context("spawn"),
+                                    initializer=_worker_init, initargs=(object_name, noise, seed, out, cfg)) as pool:
+            futures = {pool.submit(_worker_demo, k): k for k in range(n)}
+            for fut in cf.as_completed(futures):
+                results[futures[fut]] = fut.result()
+                bar and bar.update()
+    if bar is not None:
+        bar.close()
+    draws = [results[k][1] for k in range(n)]
+    return Generated([results[k][0] for k in range(n)], cal_paths, (time.perf_counter() - t0) / n,
+                     [d.truth for d in draws] if keep_truth else [], [d.attempts for d in draws],
                      [d.accepted for d in draws], [round(d.share_on_plan, 3) for d in draws],
                      [r for d in draws for r in d.rejections])
 
 
 def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str | Path, work_dir: str | Path,
-                       cfg: SynthConfig = SynthConfig(), progress: bool = True) -> dict:
+                       cfg: SynthConfig = SynthConfig(), progress: bool = True, workers: int = 1) -> dict:
     """generate -> calibrate -> import -> one HDF5 dataset at `out`. Returns a summary dict."""
     from dextag.data.calibrate import background, calibration_maps
     from dextag.data.importers.wuji_glove import import_recording
@@ -395,10 +450,11 @@ def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str
     from dextag.data.store import write_dataset
 
     t0 = time.perf_counter()
-    gen = generate(object_name, n, noise, seed, work_dir, cfg, progress)
+    gen = generate(object_name, n, noise, seed, work_dir, cfg, progress, workers=workers)
     summary = import_raw(gen.demos, gen.calibration, out, noise, seed)
     summary.update({"object": object_name, "n_recordings": n, "noise": noise, "seed": seed, "physics": cfg.physics,
-                    **gen.physics_summary(), "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
+                    **gen.physics_summary(), "workers": workers,
+                    "seconds_per_demo_generation": round(gen.seconds_per_demo, 3),
                     "seconds_total": round(time.perf_counter() - t0, 2)})
     return summary
 
