@@ -186,6 +186,15 @@ def test_workers_do_not_change_the_data(tmp_path):
     for a, b in zip(one.demos + one.calibration, two.demos + two.calibration):
         assert a.read_bytes() == b.read_bytes()
     assert one.attempts == two.attempts and one.share_on_plan == two.share_on_plan
+    # an interrupted run resumes: kept demos are not drawn again, a lost one is, other settings redraw all
+    stamp = {p: p.stat().st_mtime_ns for p in one.demos}
+    one.demos[1].unlink()
+    again = generate("pen", 3, "paper", 5, tmp_path / "one", cfg, progress=False)
+    assert again.demos[0].stat().st_mtime_ns == stamp[one.demos[0]]
+    assert again.demos[1].read_bytes() == two.demos[1].read_bytes()
+    assert again.attempts == one.attempts
+    other = generate("pen", 3, "low", 5, tmp_path / "one", cfg, progress=False)
+    assert other.demos[0].stat().st_mtime_ns != stamp[one.demos[0]]
 
 
 def test_synth_cli_rejects_bad_input(tmp_path, capsys):

@@ -31,7 +31,7 @@ class SynthArgs:
     noise: Literal["clean", "low", "paper", "high"] = "paper"
     seed: int = 0
     raw_dir: Path | None = None
-    """where the raw recordings go (default: OUT with suffix .raw)"""
+    """where the raw recordings go (default: OUT with suffix .raw); a rerun with the same settings resumes there"""
     format: Literal["jsonl", "mcap"] = "jsonl"
     demonstrators: int = SynthConfig.demonstrators
     """human hands in the pool (scale 1.05-1.20, perturbed segments)"""

@@ -368,13 +368,40 @@ class _Context:
         return cls(object_name, noise, seed, out, cfg, obj, hands, gloves, [HandGeometry.of(h) for h in hands],
                    noise_models.noise_config(noise))
 
+    @property
+    def key(self) -> str:
+        """What a kept demo must have been drawn with to be reused on resume."""
+        import hashlib
+        import json
+
+        cfg = json.dumps(dataclasses.asdict(self.cfg), sort_keys=True, default=str)
+        return f"{self.object_name}/{self.noise}/{self.seed}/{hashlib.sha256(cfg.encode()).hexdigest()[:16]}"
+
     def demo(self, k: int, keep_truth: bool = False) -> tuple[Path, DemoDraw]:
-        """Draw, measure and write demo k (its randomness comes from [seed, k, attempt] only)."""
-        d = draw_demo(self.seed, k, self.hands, self.geoms, self.gloves, self.obj, self.cfg)
+        """Draw, measure and write demo k (its randomness comes from [seed, k, attempt] only). A demo whose
+        recording and draw record (`<id>.draw.json`, written last) are already in `out` is not drawn again, so an
+        interrupted run resumes where it stopped."""
+        import json
+
+        from dextag.utils.atomic import write_text_atomic
+
         demo_id = f"{self.object_name}_{self.seed:03d}_{k:04d}"
+        path, record = self.out / f"{demo_id}.{self.cfg.fmt}", self.out / f"{demo_id}.draw.json"
+        if not keep_truth and path.exists() and record.exists():
+            try:
+                done = json.loads(record.read_text())
+                if done["key"] != self.key:
+                    raise KeyError("key")  # drawn with other settings: draw again
+                return path, DemoDraw(None, done["who"], None, done["attempts"], done["accepted"], done["share_on_plan"],
+                                      done["rejections"])
+            except (OSError, KeyError, json.JSONDecodeError):
+                pass  # a damaged record: draw the demo again
+        d = draw_demo(self.seed, k, self.hands, self.geoms, self.gloves, self.obj, self.cfg)
         streams = demo_streams(demo_id, self.object_name, d.truth, self.hands[d.who], self.gloves[d.who], self.ncfg,
                                self.cfg, d.rng, d.share_on_plan)
-        path = write_recording(self.out / f"{demo_id}.{self.cfg.fmt}", streams, self.cfg.fmt)
+        path = write_recording(path, streams, self.cfg.fmt)
+        write_text_atomic(record, json.dumps({"key": self.key, "who": d.who, "attempts": d.attempts, "accepted": d.accepted,
+                                              "share_on_plan": d.share_on_plan, "rejections": d.rejections}))
         if not keep_truth:
             d = dataclasses.replace(d, truth=None, rng=None)  # what goes back to the parent stays small
         return path, d
