@@ -79,3 +79,30 @@ def test_same_seed_same_draw():
     b, _ = draw(seed=3)
     torch.testing.assert_close(a.yaw, b.yaw)
     torch.testing.assert_close(a.scale, b.scale)
+
+
+def test_scaled_augmentation_ranges():
+    cfg = A.AugmentConfig(yaw=0.2, shift=0.04, scale=(0.9, 1.1))
+    half = cfg.scaled(0.5)
+    assert math.isclose(half.yaw, 0.1) and math.isclose(half.shift, 0.02)
+    assert all(math.isclose(a, b) for a, b in zip(half.scale, (0.95, 1.05))) and half.enabled
+    off = cfg.scaled(0.0)
+    assert not off.enabled
+    draw = A.sample(off, torch.tensor([[0.3, 0.1, 0.02]]), torch.zeros(3))
+    assert float(draw.yaw.abs().sum()) == 0 and float(draw.scale[0]) == 1.0  # identity
+    assert cfg.scaled(1.0) == cfg
+
+
+def test_train_config_passes_the_augmentation_scale_to_the_env(tmp_path):
+    import dataclasses
+
+    from dextag.rl.config import TrainConfig
+
+    cfg = TrainConfig(refs="x.h5", task="pen-pickup", augment_scale=-1.0)
+    import pytest
+
+    from dextag.errors import DextagError
+
+    with pytest.raises(DextagError, match="augment-scale"):
+        cfg.check()
+    assert dataclasses.replace(cfg, augment_scale=0.0).check() is None

@@ -33,6 +33,14 @@ class AugmentConfig:
     scale: tuple[float, float] = (0.95, 1.05)
     enabled: bool = True
 
+    def scaled(self, factor: float) -> "AugmentConfig":
+        """The same draw with every range times `factor` (0: off, 1: unchanged); scale stays centred on 1."""
+        if factor < 0:
+            raise ValueError(f"augmentation factor: expected >= 0, found {factor}")
+        lo, hi = self.scale
+        return AugmentConfig(self.yaw * factor, self.shift * factor, (1 + (lo - 1) * factor, 1 + (hi - 1) * factor),
+                             self.enabled and factor > 0)
+
 
 @dataclass
 class Augmentation:

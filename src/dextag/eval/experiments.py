@@ -40,6 +40,10 @@ class ExperimentArgs:
     num_envs: int | None = None
     model: str | None = None  # network preset; default: the budget's (rl.budgets)
     action_mode: str = "absolute"
+    init_std: float | None = None  # initial action noise; default: the model preset's
+    noise_correlation: float = 0.0  # AR(1) coefficient of the exploration noise (0: white)
+    augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off)
+    frame0_fraction: float = 0.0  # share of training episodes started at frame 0
     device: str = "cpu"
     workers: int = 1  # local process pool size (runs in parallel)
     ray: str | None = None  # Ray cluster address ("auto", "host:port"): dispatch runs there instead
@@ -67,9 +71,13 @@ class SplitsArgs(ExperimentArgs):
 
 
 def _train_dict(a: ExperimentArgs, variant: str, seed: int, split: str | None) -> dict:
+    model = model_preset(a.model or resolve_budget(a.budget).model)
+    model.noise_correlation = a.noise_correlation
+    if a.init_std is not None:
+        model.init_std = a.init_std
     cfg = TrainConfig(refs=a.refs, task=a.object, variant=variant, seed=seed, split=split, budget=a.budget,
-                      num_envs=a.num_envs, device=a.device, env_factory=a.env_factory, model=model_preset(a.model or resolve_budget(a.budget).model),
-                      action_mode=a.action_mode)
+                      num_envs=a.num_envs, device=a.device, env_factory=a.env_factory, model=model,
+                      action_mode=a.action_mode, augment_scale=a.augment_scale, frame0_fraction=a.frame0_fraction)
     cfg.check()
     return config_to_dict(cfg)
 

@@ -89,6 +89,7 @@ class TrainConfig:
     env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
     action_mode: str = "absolute"  # env actions: absolute joint targets (paper) | residual on the reference joints
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
+    augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off; see envs.augment)
     reward_scale: float = 0.1  # env reward x this for the learner: per-step rewards ~0.5, returns O(10)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -110,6 +111,8 @@ class TrainConfig:
         if self.task not in TASKS:
             raise DextagError(f"--task: expected one of {', '.join(TASKS)}, found {self.task!r}")
         critic_has_t_ref(self.variant)  # raises with the list of variants
+        if not self.augment_scale >= 0:
+            raise DextagError(f"--augment-scale: expected >= 0, found {self.augment_scale}")
         if self.action_mode not in ("absolute", "residual"):
             raise DextagError(f"--action-mode: expected absolute or residual, found {self.action_mode!r}")
         self.resolved_budget()

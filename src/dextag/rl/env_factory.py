@@ -45,6 +45,7 @@ def pickup_lengths(path: str, ids: list[str], lengths: torch.Tensor, control_dt:
 
 def make_env(cfg, mode: str, ids: list[str] | None):
     """`TrackingEnv` for `cfg` (a `rl.config.TrainConfig`)."""
+    from dextag.envs.augment import AugmentConfig
     from dextag.envs.reference import ReferenceSet
     from dextag.envs.terminations import TerminationLimits
     from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
@@ -64,5 +65,6 @@ def make_env(cfg, mode: str, ids: list[str] | None):
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
                                 seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode,
                                 backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
-                                reward_scale=cfg.reward_scale, terminations=limits)
+                                reward_scale=cfg.reward_scale, terminations=limits,
+                                augment=AugmentConfig().scaled(getattr(cfg, "augment_scale", 1.0)))
     return TrackingEnv(env_cfg, refs)
