@@ -114,7 +114,7 @@ def test_correlated_noise_is_ar1_in_rollouts_and_white_in_updates():
     assert abs(float(lag1) - 0.9) < 0.02  # AR(1) with c = 0.9
     assert abs(float(eps.std()) - 1.0) < 0.02  # the marginal stays N(mean, std^2)
     dist.update(mean)
-    a, b = dist.sample(), dist.sample()  # outside inference mode (PPO's update): fresh white noise
+    a, b = dist.sample().detach(), dist.sample().detach()  # outside inference mode (PPO's update): white noise
     assert abs(float(((a - 2) * (b - 2)).mean()) / 0.25) < 0.05
     with pytest.raises(ValueError):
         CorrelatedGaussianDistribution(3, correlation=1.0)
