@@ -68,8 +68,8 @@ class SynthConfig:
     calibration_seconds: float = 1.0  # per calibration pose
     fmt: str = "jsonl"
     physics: bool = True  # record the plan as simulated in MuJoCo (False: the kinematic plan itself)
-    max_attempts: int = 12  # plans drawn per demo until one holds in physics (hammer: ~13 % of plans hold; 8
-    # attempts left ~1/3 of hammer demos failed, 12 about 1/5; a rejected plan stops simulating once it cannot pass)
+    max_attempts: int = 12  # plans drawn per demo until one holds in physics. Hammer plans hold 6-13 % of the time
+    # (seed 0: 6.3 %, 64 of 140 demos kept failed even with 12); a rejected plan stops simulating once it cannot pass
     max_off_plan_share: float = 0.2  # of frames the simulated object may be outside the limits of the planned pose
     max_penetration: float = 0.003  # m, clean-demo rule on the recorded truth
     min_lift: float = 0.02  # m: the simulated object must clear the table by this much (every plan picks it up)
