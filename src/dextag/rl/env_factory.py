@@ -66,5 +66,5 @@ def make_env(cfg, mode: str, ids: list[str] | None):
                                 seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode,
                                 backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
                                 reward_scale=cfg.reward_scale, terminations=limits,
-                                augment=AugmentConfig().scaled(getattr(cfg, "augment_scale", 1.0)))
+                                augment=AugmentConfig().scaled(cfg.augment_scale))
     return TrackingEnv(env_cfg, refs)

@@ -56,8 +56,6 @@ def main(argv: list[str]) -> int:
     raw = args.raw_dir or args.out.with_suffix(".raw")
     cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format, physics=args.physics,
                       max_attempts=args.max_attempts)
-    if args.workers < 1:
-        raise DextagError(f"--workers: expected >= 1, found {args.workers}")
     summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg, workers=args.workers)
     resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                 "config": dataclasses.asdict(cfg), "summary": summary}
