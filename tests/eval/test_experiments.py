@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -70,16 +71,31 @@ def test_split_references_and_errors():
         experiment_main(["ablation", *COMMON, "--variants", "bogus", "--out", os.devnull])
 
 
-def test_ray_dispatch_needs_ray():
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        from dextag.eval.jobs import run_jobs
+def test_ray_dispatch_needs_ray(monkeypatch):
+    from dextag.eval.jobs import run_jobs
 
-        with pytest.raises(DextagError, match="--ray"):
-            run_jobs([], ray_address="auto")
-    else:
-        pytest.skip("ray is installed: the missing-ray error path cannot be exercised")
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError, installed or not
+    with pytest.raises(DextagError, match="--ray"):
+        run_jobs([], ray_address="auto")
+
+
+@pytest.mark.slow
+def test_ablation_through_a_real_ray_cluster_matches_the_local_pool(tmp_path, monkeypatch):
+    """`--ray local` starts a one-machine Ray cluster; its results equal the in-process runner's bit for bit."""
+    ray = pytest.importorskip("ray")
+    # Ray's workers are new processes: they see the toy env through PYTHONPATH, not through sys.path
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TOY), os.environ.get("PYTHONPATH", "")]))
+    tables = {}
+    for name, extra in (("local", []), ("ray", ["--ray", "local"])):
+        out = tmp_path / name
+        argv = ["ablation", *COMMON, "--seeds", "1", "--variants", "full", "no_tactile", "--out", str(out), *extra]
+        try:
+            assert experiment_main(argv) == 0
+        finally:
+            ray.shutdown()
+        with open(out / "ablation.csv", newline="") as f:
+            tables[name] = [{k: v for k, v in r.items() if k not in ("train_s", "run")} for r in csv.DictReader(f)]
+    assert tables["ray"] == tables["local"] and len(tables["ray"]) == 2
 
 
 def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):

@@ -46,7 +46,7 @@ class ExperimentArgs:
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0
     device: str = "cpu"
     workers: int = 1  # local process pool size (runs in parallel)
-    ray: str | None = None  # Ray cluster address ("auto", "host:port"): dispatch runs there instead
+    ray: str | None = None  # Ray address: "auto"/"host:port" (a cluster) or "local" (start one here); dispatch runs there
     threads: int = 1  # torch threads per run
     env_factory: str = TrainConfig.env_factory
 
