@@ -111,3 +111,11 @@ def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
                                atol=1e-5, rtol=0)
     obs2, _, _, _ = pce.step(labels)
     assert obs2["student_points"].shape == (2, 32, 3)
+    # the teacher's last_action input is the executed absolute action re-expressed as its residual: after a
+    # step that executed the reference joints it is 0 (the env's own obs holds the absolute action there)
+    seen = []
+    ResidualTeacher(lambda o: seen.append(o["policy"]) or torch.zeros(2, 27), pce)(obs2)
+    last = slice(56 + 100, 56 + 127)  # ref_now (56) then the state terms; last_action is the state's last 27
+    assert obs2["policy"][:, last].abs().max() > 0.01
+    torch.testing.assert_close(seen[0][:, last], torch.zeros(2, 27), atol=1e-4, rtol=0)
+    torch.testing.assert_close(seen[0][:, :last.start], obs2["policy"][:, :last.start])

@@ -167,36 +167,47 @@ class PointCloudEnv:
 
 def make_student_env(teacher_cfg, num_envs: int | None, mode: str = "train", ids=None, seed: int = 0,
                      camera: WristCameraConfig = WristCameraConfig(), refs_path: str | None = None) -> PointCloudEnv:
-    """The teacher's task and references in student mode (object-only terminations) with the point cloud.
+    """The teacher's task (pickup cut included), references and augmentation in student mode (object-only
+    terminations, absolute actions; see `ResidualTeacher` for a residual teacher) with the point cloud.
+    `num_envs=None`: the budget's count in train mode, one env per reference in eval mode."""
+    from dextag.rl.env_factory import make_env
 
-    The student always acts in the env's absolute action mode (it has no reference joints to add a
-    residual to); see `ResidualTeacher` for a teacher trained in residual mode. `num_envs=None`: one env
-    per reference (eval mode).
-    """
-    from dextag.envs.reference import ReferenceSet
-    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
-
-    refs = ReferenceSet.from_file(refs_path or teacher_cfg.refs, ids=ids)
-    env_cfg = TrackingEnvConfig(object=teacher_cfg.object, num_envs=num_envs or refs.num_refs, variant=teacher_cfg.variant,
-                                mode=mode, student=True, seed=seed, print_spec=False, action_mode="absolute")
-    return PointCloudEnv(TrackingEnv(env_cfg, refs), camera, seed)
+    env = make_env(teacher_cfg, mode, ids, num_envs=num_envs, student=True, refs_path=refs_path, seed=seed)
+    return PointCloudEnv(env, camera, seed)
 
 
 class ResidualTeacher:
     """A teacher trained with `action_mode="residual"` (target = reference joints of frame t+1 + scale·a with
-    the env's per-joint `residual_scales`, as its `_ctrl`), relabelled into the absolute action the student env executes: the same joint
-    target, normalised over the ctrlrange. Limitation: the teacher's `last_action`/history inputs then
-    hold absolute actions, which it did not see in training."""
+    the env's per-joint `residual_scales`, as its `_ctrl`), relabelled into the absolute action the student
+    env executes: the same joint target, normalised over the ctrlrange. Its `last_action` input is converted
+    the other way (the executed absolute action as a residual on the reference of frame t), so the teacher
+    sees what it saw in training; the critic-only history is not needed."""
 
     def __init__(self, teacher, env):
         self.teacher, self.env = teacher, env
+        self.last_action = _term_slice("policy", "last_action")
 
     def __call__(self, obs: TensorDict) -> torch.Tensor:
         e = getattr(self.env, "env", self.env)  # PointCloudEnv -> TrackingEnv
-        a = self.teacher(obs)
+        ref_now = e._targets(e.refs.frame(e.ref_idx, e.t))["joint_pos"]
+        policy = obs["policy"].clone()
+        executed = e.ctrl_low + 0.5 * (policy[:, self.last_action] + 1.0) * (e.ctrl_high - e.ctrl_low)
+        policy[:, self.last_action] = (executed - ref_now) / e.residual_scales
+        a = self.teacher(obs.clone().update({"policy": policy}))
         ref = e._targets(e.refs.frame(e.ref_idx, e.t + 1))["joint_pos"]
         q = torch.maximum(torch.minimum(ref + e.residual_scales * a, e.ctrl_high), e.ctrl_low)
         return e._normalise(q)
+
+
+def _term_slice(group: str, term: str) -> slice:
+    """Columns of `term` in the flat obs `group` (`envs.obs.obs_spec`)."""
+    start = 0
+    for name, shape in obs_spec()[group]:
+        size = int(np.prod(shape))
+        if name == term:
+            return slice(start, start + size)
+        start += size
+    raise KeyError(f"{group}:{term}")
 
 
 # --- configuration -----------------------------------------------------------------------------------

@@ -43,27 +43,34 @@ def pickup_lengths(path: str, ids: list[str], lengths: torch.Tensor, control_dt:
     return out
 
 
-def make_env(cfg, mode: str, ids: list[str] | None):
-    """`TrackingEnv` for `cfg` (a `rl.config.TrainConfig`)."""
+def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None, student: bool = False,
+             refs_path: str | None = None, seed: int | None = None):
+    """`TrackingEnv` for `cfg` (a `rl.config.TrainConfig`): the run's task, references and augmentation.
+
+    `num_envs` overrides the count (default: the budget's in train mode, one per reference in eval mode).
+    `student=True`: the distillation env of the same task: object-only terminations and absolute actions
+    (the student has no reference joints to add a residual to); `refs_path`/`seed` override the run's."""
     from dextag.envs.augment import AugmentConfig
     from dextag.envs.reference import ReferenceSet
     from dextag.envs.terminations import TerminationLimits
     from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
     from dextag.rl.budgets import curriculum_schedule
 
-    refs = ReferenceSet.from_file(cfg.refs, ids=ids, device=cfg.device)
+    refs_path = refs_path or cfg.refs
+    refs = ReferenceSet.from_file(refs_path, ids=ids, device=cfg.device)
     if refs.object != cfg.object:
-        raise DextagError(f"{cfg.refs}: expected references of object {cfg.object!r} (task {cfg.task}), "
+        raise DextagError(f"{refs_path}: expected references of object {cfg.object!r} (task {cfg.task}), "
                           f"found {refs.object!r}")
     if cfg.pickup_only:
-        refs.lengths = pickup_lengths(cfg.refs, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
+        refs.lengths = pickup_lengths(refs_path, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
     budget = cfg.resolved_budget()
-    num_envs = budget.num_envs if mode == "train" else refs.num_refs
+    num_envs = num_envs or (budget.num_envs if mode == "train" else refs.num_refs)
     limits = TerminationLimits(table_force_schedule=curriculum_schedule(TerminationLimits.table_force_schedule, budget))
     # One backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch.
     backend = "warp" if str(cfg.device).startswith("cuda") else "cpu"
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
-                                seed=cfg.seed, device=cfg.device, print_spec=False, action_mode=cfg.action_mode,
+                                seed=cfg.seed if seed is None else seed, device=cfg.device, print_spec=False,
+                                student=student, action_mode="absolute" if student else cfg.action_mode,
                                 backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
                                 reward_scale=cfg.reward_scale, terminations=limits,
                                 augment=AugmentConfig().scaled(cfg.augment_scale))
