@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -105,6 +106,28 @@ def test_checkpoints_are_weights_only_and_atomic(tmp_path, monkeypatch):
         load_checkpoint(evil)
     with pytest.raises(DextagError, match="already exists"):
         train_main([*ARGS, "--out", str(run)])
+
+
+def test_init_from_starts_with_the_source_weights(tmp_path):
+    from dextag.rl.config import load_config
+    from dextag.rl.train import build_runner, init_weights
+
+    source = tmp_path / "source"
+    assert train_main([*BASE, "--budget", str(ENVS * STEPS), "--out", str(source)]) == 0
+    assert train_main([*BASE, "--budget", str(ENVS * STEPS), "--seed", "5", "--init-from", str(source),
+                       "--out", str(tmp_path / "tuned")]) == 0
+    assert load_config(tmp_path / "tuned" / "config.json").init_from == str(source)
+    cfg = load_config(tmp_path / "tuned" / "config.json")
+    runner = build_runner(cfg, tmp_path / "probe")
+    saved = load_checkpoint(source)["actor_state_dict"]
+    assert any(not torch.equal(v, saved[k]) for k, v in runner.alg.actor.state_dict().items())  # fresh init differs
+    init_weights(runner, source)
+    for k, v in runner.alg.actor.state_dict().items():
+        torch.testing.assert_close(v, saved[k], rtol=0, atol=0)
+    other = build_runner(dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, actor_hidden=(8,))),
+                         tmp_path / "probe2")
+    with pytest.raises(DextagError, match="--init-from .*same model"):
+        init_weights(other, source)
 
 
 def test_resume_refuses_other_options(tmp_path):

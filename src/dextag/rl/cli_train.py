@@ -34,6 +34,7 @@ class TrainArgs:
     init_std: float | None = None  # initial action noise (normalised units); default: the model preset's
     noise_correlation: float = 0.0  # AR(1) coefficient of the exploration noise per control step (0: white)
     reward_scale: float = TrainConfig.reward_scale  # env reward x this for the learner
+    init_from: str | None = None  # RUN (or checkpoint) whose actor + critic start this run, e.g. pen-pickup -> pen
     out: str | None = None  # run folder (default runs/<task>__<variant>__s<seed>__<time>)
     resume: str | None = None  # RUN folder to continue
     quiet: bool = False  # no progress bar
@@ -66,7 +67,7 @@ def main(argv: list[str]) -> int:
                           env_factory=args.env_factory, save_every_s=args.save_every_s,
                           model=model, action_mode=args.action_mode, frame0_fraction=args.frame0_fraction,
                           augment_scale=args.augment_scale,
-                          reward_scale=args.reward_scale)
+                          reward_scale=args.reward_scale, init_from=args.init_from)
         run = train(cfg, args.out, progress=not args.quiet)
     print(f"run: {run}")
     return 0

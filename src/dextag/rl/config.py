@@ -91,6 +91,7 @@ class TrainConfig:
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
     augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off; see envs.augment)
     reward_scale: float = 0.1  # env reward x this for the learner: per-step rewards ~0.5, returns O(10)
+    init_from: str | None = None  # run (or checkpoint) whose actor + critic weights start this run; fresh optimiser
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 

@@ -251,9 +251,21 @@ def train(cfg: TrainConfig, run: Path | None = None, progress: bool = True) -> P
         run.mkdir(parents=True, exist_ok=True)
         write_config(run, cfg, rsl_rl_cfg(cfg, run_name=run.name))
     runner = build_runner(cfg, run)
+    if cfg.init_from:
+        init_weights(runner, Path(cfg.init_from))
     with _sigterm_as_interrupt():
         runner.learn(cfg.resolved_budget().iterations, progress=progress)
     return run
+
+
+def init_weights(runner: TeacherRunner, source: Path) -> None:
+    """Start `runner` from the actor + critic (normalisers and action std included) of `source`'s checkpoint:
+    fine-tuning, e.g. pen-pickup -> pen (same obs and actions); optimiser, counters and curriculum start fresh."""
+    try:
+        runner.alg.load(load_checkpoint(source, map_location=runner.device), {"actor": True, "critic": True}, strict=True)
+    except (KeyError, RuntimeError) as err:
+        raise DextagError(f"--init-from {source}: expected a checkpoint of the same model and observation sizes, "
+                          f"found {type(err).__name__}: {str(err).splitlines()[0]}") from None
 
 
 def resume(run: Path, progress: bool = True) -> Path:
