@@ -24,6 +24,8 @@ class Args:
     joint_noise: float = 0.0  # sim: joint reading noise, rad
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sim: object placement offset dx m, dy m, dyaw rad
     video: Path | None = None  # sim: MP4 of the first attempt
+    start_from: Path | None = None  # sim: retargeted references; start the robot where the closest-oriented one
+    # started relative to the object (`deploy.start`), as in the student's training; default: the `home` keyframe
     dry_run: bool = False  # xarm: never import the SDKs or move anything; log commands
     xarm_ip: str = "192.168.1.185"
     velocity_scale: float = 0.3  # xarm: fraction of the joint velocity limits the clamp allows
@@ -52,7 +54,15 @@ def main(argv: list[str]) -> int:
     print(f"target {target.demo_id} ({target.object}): {len(target.pos)} frames; policy {args.policy} "
           f"({policy.manifest.get('kind')})")
     if args.robot == "sim":
-        cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed,
+        start = None
+        if args.start_from is not None:
+            from dextag.deploy.run import sim_scene
+            from dextag.deploy.start import demo_relative_start
+
+            start, start_id = demo_relative_start(sim_scene(target.object), target.pos[0], target.quat[0],
+                                                  args.start_from)
+            print(f"start: the palm placed relative to the object as in {args.start_from}:{start_id} (frame 0)")
+        cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed, start_qpos=start,
                                robot=SimRobotConfig(latency_steps=args.latency_steps, joint_noise_std=args.joint_noise,
                                                     placement_offset=args.offset, seed=args.seed))
         results, table = run_sim(policy, target, cfg)

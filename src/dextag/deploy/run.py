@@ -54,6 +54,7 @@ class SimSessionConfig:
     video: Path | None = None  # MP4 of the first attempt
     video_every: int = 2  # frames
     seed: int = 0
+    start_qpos: np.ndarray | None = None  # (27,) rad arm + hand at the start (`deploy.start`); None: `home`
 
 
 @dataclass
@@ -110,7 +111,7 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
             np.asarray(cfg.robot.placement_offset) + rng.normal(0, 1, 3) * np.asarray(cfg.offset_std))
         robot = SimRobot(model, dataclasses.replace(cfg.robot, placement_offset=tuple(map(float, offset)),
                                                     seed=cfg.robot.seed + k))
-        robot.reset(target.pos[0], target.quat[0])
+        robot.reset(target.pos[0], target.quat[0], qpos=cfg.start_qpos)
         cloud = SimPointCloud(robot, camera_cfg, seed=cfg.seed + k)
         obs = StudentObsBuilder(target.pos, target.quat, low, high)
         poses = [robot.object_pose()]
