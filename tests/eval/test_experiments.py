@@ -106,7 +106,7 @@ def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
     calls = []
 
     def fake_distill_split(teacher_run, split, out, cfg, progress=False):
-        calls.append((Path(teacher_run).name, Path(split).name, cfg.iterations))
+        calls.append((Path(teacher_run).name, Path(split).name, cfg.iterations, cfg.num_envs))
         result = {"train": {"student": 0.5, "teacher": 0.75}, "eval": {"student": 0.25, "teacher": 0.5}}
         out.mkdir(parents=True, exist_ok=True)
         (out / "split_result.json").write_text(json.dumps(result))
@@ -115,9 +115,9 @@ def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
     monkeypatch.setattr(distill, "distill_split", fake_distill_split)
     out = tmp_path / "ctl"
     argv = ["splits", *COMMON, "--ratios", "1:9", "--splits", "1", "--out", str(out), "--student",
-            "--distill-iterations", "2"]
+            "--distill-iterations", "2", "--distill-budget", "smoke"]
     assert experiment_main(argv) == 0
-    assert calls == [("r1-9__k0", "r1-9__k0.json", 2)]
+    assert calls == [("r1-9__k0", "r1-9__k0.json", 2, distill.DISTILL_BUDGETS["smoke"][1])]  # preset + iterations
     assert "| 1:9 | 0 | 50.0 / 25.0 | 75.0 / 50.0 |" in (out / "report.md").read_text()
     assert experiment_main(argv) == 0  # resumed: the finished split is read back, not distilled again
     assert len(calls) == 1

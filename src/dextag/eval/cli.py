@@ -56,7 +56,7 @@ def controller_report(jobs, out: Path, args) -> str:
     student vs teacher completion (object-only terminations) to the splits report."""
     import json
 
-    from dextag.rl.distill import DistillConfig, distill_split
+    from dextag.rl.distill import budget_config, distill_split
     from dextag.utils.atomic import write_text_atomic
 
     lines = ["## Controller (student) after distillation", "",
@@ -65,10 +65,11 @@ def controller_report(jobs, out: Path, args) -> str:
         done = out / "students" / job.name / "split_result.json"
         res = (json.loads(done.read_text()) if done.exists() else
                distill_split(Path(job.run_dir), job.train["split"], done.parent,
-                             DistillConfig(iterations=args.distill_iterations, seed=args.seed)))
+                             budget_config(args.distill_budget, iterations=args.distill_iterations, seed=args.seed)))
         pct = lambda who: f"{100 * res['train'][who]:.1f} / {100 * res['eval'][who]:.1f}"  # noqa: E731
         lines.append(f"| {job.tags['ratio']} | {job.tags['split']} | {pct('student')} | {pct('teacher')} |")
-    lines += ["", "Object-only terminations (the student sees no hand reference); one DAgger run per split."]
+    lines += ["", f"Object-only terminations (the student sees no hand reference); one DAgger run per split "
+              f"(`{args.distill_budget}` preset, {args.distill_iterations} iterations)."]
     text = "\n".join(lines)
     write_text_atomic(out / "controller.md", text + "\n")
     report = out / "report.md"

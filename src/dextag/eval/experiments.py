@@ -67,7 +67,8 @@ class SplitsArgs(ExperimentArgs):
     splits: int = 5
     seed: int = 0
     student: bool = False  # also distil each split's teacher into a student (the paper's controller table)
-    distill_iterations: int = 6  # DAgger iterations per student (rl.distill.DistillConfig)
+    distill_budget: str = "cpu"  # DAgger preset of each student (rl.distill.DISTILL_BUDGETS) ...
+    distill_iterations: int = 6  # ... with this many iterations
 
 
 def _train_dict(a: ExperimentArgs, variant: str, seed: int, split: str | None) -> dict:
