@@ -7,7 +7,7 @@ with the `cpu` preset's env count.
 | preset  | env steps   | envs | steps/env | iterations | model | expected wall time |
 |---------|-------------|------|-----------|------------|-------|--------------------|
 | `smoke` | 256         | 16   | 8         | 2          | small | < 1 min anywhere (checks the wiring, learns nothing) |
-| `cpu`   | 245 760     | 128  | 24        | 80         | small | ≤ 1 h on 2 CPU cores: measured ~80 env steps/s incl. learner with the small model on the shared, 5x-oversubscribed 2-core box (BENCHMARKS.md `ppo`); ~30 steps/s with the paper model |
+| `cpu`   | 245 760     | 128  | 24        | 80         | small | ≤ 1 h on 2 CPU cores: 13-22 min per pen-pickup run on 2026-12-17 (190-380 env steps/s incl. learner, small model, 1 torch thread, 2-3 runs sharing the 2-core box); ~80 steps/s when 5x oversubscribed (BENCHMARKS.md `ppo`); ~30 steps/s with the paper model |
 | `gpu`   | 40 960 000  | 4096 | 24        | 417        | paper | ~1 h on one GPU at ~12k env steps/s (Warp backend; estimate, not measured here) |
 | `paper` | 614 400 000 | 4096 | 24        | 6 250      | paper | the paper: 24 h on one L40S |
 
