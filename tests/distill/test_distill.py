@@ -119,3 +119,17 @@ def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
     assert obs2["policy"][:, last].abs().max() > 0.01
     torch.testing.assert_close(seen[0][:, last], torch.zeros(2, 27), atol=1e-4, rtol=0)
     torch.testing.assert_close(seen[0][:, :last.start], obs2["policy"][:, :last.start])
+
+
+def test_student_head_predicts_the_change_from_the_last_action():
+    from dextag.rl.distill import StudentModelConfig, StudentPolicy, config_from_dict
+
+    cfg = StudentModelConfig(hidden=(16,), future_latent=8, point_hidden=(8,), point_latent=8)
+    policy = StudentPolicy(736, (16, 7), cfg)
+    last = policy.head[-1]
+    torch.nn.init.zeros_(last.weight)
+    torch.nn.init.zeros_(last.bias)
+    student = torch.randn(3, 736)
+    out = policy(student, torch.randn(3, 16, 7), torch.randn(3, 32, 3))
+    torch.testing.assert_close(out, student[:, 61:88])  # last_action: joints 27 + velocities 27 + wrist 7 in front
+    assert config_from_dict({"model": {}}).model.delta_on_last_action is False  # older runs keep their meaning

@@ -100,6 +100,9 @@ class StudentModelConfig:
     future_latent: int = 128
     point_hidden: tuple[int, ...] = (64, 128)
     point_latent: int = 256
+    # the head predicts the change from the last executed action (in the `student` group), not the action:
+    # consecutive 50 Hz targets are close, so the fit spends its capacity on the small corrections a grasp needs
+    delta_on_last_action: bool = True
 
 
 class StudentPolicy(nn.Module):
@@ -114,6 +117,7 @@ class StudentPolicy(nn.Module):
         self.future_enc = _mlp([future_shape[0] * future_shape[1], 256, cfg.future_latent])
         self.points = PointNetEncoder(cfg.point_hidden, cfg.point_latent)
         self.head = _mlp([proprio_dim + cfg.future_latent + cfg.point_latent, *cfg.hidden, num_actions], out_act=False)
+        self.last_action = _term_slice("student", "last_action") if cfg.delta_on_last_action else None
 
     def update_normalization(self, student: torch.Tensor, future: torch.Tensor) -> None:
         self.proprio_norm.update(student)
@@ -121,7 +125,8 @@ class StudentPolicy(nn.Module):
 
     def forward(self, student: torch.Tensor, student_future: torch.Tensor, student_points: torch.Tensor) -> torch.Tensor:
         f = self.future_enc(self.future_norm(student_future).flatten(1))
-        return self.head(torch.cat([self.proprio_norm(student), f, self.points(student_points)], dim=-1))
+        out = self.head(torch.cat([self.proprio_norm(student), f, self.points(student_points)], dim=-1))
+        return out if self.last_action is None else out + student[:, self.last_action]
 
     def act(self, obs: TensorDict) -> torch.Tensor:
         return self(obs["student"], obs["student_future"], obs[POINTS_GROUP])
@@ -264,6 +269,7 @@ def config_from_dict(d: dict) -> DistillConfig:
     cam = d.pop("camera", {})
     cam = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
     model = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("model", {}).items()}
+    model.setdefault("delta_on_last_action", False)  # runs saved before the option predict the action itself
     return DistillConfig(**d, camera=WristCameraConfig(**cam), model=StudentModelConfig(**model))
 
 
