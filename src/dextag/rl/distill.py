@@ -47,6 +47,13 @@ PROGRESS_FILE = "progress.csv"
 LAST = "last.pt"
 
 
+def _term_slice(group: str, term: str) -> slice:
+    """Columns of `term` in the flat obs `group`."""
+    from dextag.rl.config import term_slices
+
+    return slice(*term_slices(obs_spec(), group, (term,))[0])
+
+
 # --- the student network -------------------------------------------------------------------------------
 
 class RunningNorm(nn.Module):
@@ -196,23 +203,12 @@ class ResidualTeacher:
         e = getattr(self.env, "env", self.env)  # PointCloudEnv -> TrackingEnv
         ref_now = e._targets(e.refs.frame(e.ref_idx, e.t))["joint_pos"]
         policy = obs["policy"].clone()
-        executed = e.ctrl_low + 0.5 * (policy[:, self.last_action] + 1.0) * (e.ctrl_high - e.ctrl_low)
+        executed = e._ctrl(policy[:, self.last_action])  # the student env runs absolute actions
         policy[:, self.last_action] = (executed - ref_now) / e.residual_scales
         a = self.teacher(obs.clone().update({"policy": policy}))
         ref = e._targets(e.refs.frame(e.ref_idx, e.t + 1))["joint_pos"]
         q = torch.maximum(torch.minimum(ref + e.residual_scales * a, e.ctrl_high), e.ctrl_low)
         return e._normalise(q)
-
-
-def _term_slice(group: str, term: str) -> slice:
-    """Columns of `term` in the flat obs `group` (`envs.obs.obs_spec`)."""
-    start = 0
-    for name, shape in obs_spec()[group]:
-        size = int(np.prod(shape))
-        if name == term:
-            return slice(start, start + size)
-        start += size
-    raise KeyError(f"{group}:{term}")
 
 
 # --- configuration -----------------------------------------------------------------------------------
