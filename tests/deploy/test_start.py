@@ -39,7 +39,7 @@ def _relative(model, q, obj_pos, obj_quat):
 
 def test_the_palm_keeps_the_demos_pose_relative_to_a_moved_object(setup):
     from dextag.deploy.start import demo_relative_start
-    from dextag.geometry import quat_angle
+    from dextag.geometry import quat_angle, quat_mul
 
     model, path, ref = setup
     q_ref = np.concatenate([ref.arm_qpos[0], ref.hand_qpos[0]])
@@ -51,8 +51,6 @@ def test_the_palm_keeps_the_demos_pose_relative_to_a_moved_object(setup):
     yaw = np.array([math.cos(0.15), 0.0, 0.0, math.sin(0.15)])
     c, s = math.cos(0.3), math.sin(0.3)
     pos = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ ref.object_pos[0] + [0.03, -0.02, 0.0]
-    from dextag.geometry import quat_mul
-
     quat = quat_mul(torch.as_tensor(yaw), torch.as_tensor(ref.object_quat[0])).numpy()
     moved, _ = demo_relative_start(model, pos, quat, path)
     np.testing.assert_array_equal(moved[7:], ref.hand_qpos[0])
