@@ -205,7 +205,7 @@ class ResidualTeacher:
         policy = obs["policy"].clone()
         executed = e._ctrl(policy[:, self.last_action])  # the student env runs absolute actions
         policy[:, self.last_action] = (executed - ref_now) / e.residual_scales
-        a = self.teacher(obs.clone().update({"policy": policy}))
+        a = self.teacher(obs.clone(recurse=False).update({"policy": policy}))  # shallow: only `policy` changes
         ref = e._targets(e.refs.frame(e.ref_idx, e.t + 1))["joint_pos"]
         q = torch.maximum(torch.minimum(ref + e.residual_scales * a, e.ctrl_high), e.ctrl_low)
         return e._normalise(q)
