@@ -133,3 +133,29 @@ def test_student_head_predicts_the_change_from_the_last_action():
     out = policy(student, torch.randn(3, 16, 7), torch.randn(3, 32, 3))
     torch.testing.assert_close(out, student[:, 61:88])  # last_action: joints 27 + velocities 27 + wrist 7 in front
     assert config_from_dict({"model": {}}).model.delta_on_last_action is False  # older runs keep their meaning
+
+
+def test_learning_rate_decays_linearly_and_bad_sizes_are_rejected():
+    cfg = DistillConfig(iterations=5, learning_rate=1e-3, learning_rate_final=2e-4)
+    assert [round(cfg.lr(i), 6) for i in (0, 2, 4, 9)] == [1e-3, 6e-4, 2e-4, 2e-4]
+    assert DistillConfig(learning_rate=1e-3).lr(7) == 1e-3  # no final rate: constant
+    import dataclasses
+
+    from dextag.sensors.camera import WristCameraConfig
+
+    with pytest.raises(DextagError, match=r"camera.n_points: expected >= 1, found 0"):
+        DistillConfig(camera=dataclasses.replace(WristCameraConfig(), n_points=0)).check()
+    with pytest.raises(DextagError, match="learning_rate_final: expected > 0"):
+        DistillConfig(learning_rate_final=0.0).check()
+
+
+def test_distill_cli_size_options_reach_the_config():
+    from dextag.rl.cli_distill import Args, _overrides
+
+    out = _overrides(Args(teacher="t", n_points=64, camera_size=(32, 24), point_hidden=(16, 32), point_latent=48,
+                          batch_size=128, learning_rate_final=1e-4))
+    assert (out["camera"].n_points, out["camera"].width, out["camera"].height) == (64, 32, 24)
+    assert (out["model"].point_hidden, out["model"].point_latent) == ((16, 32), 48)
+    assert out["model"].delta_on_last_action  # the other fields keep their defaults
+    assert (out["batch_size"], out["learning_rate_final"]) == (128, 1e-4)
+    assert _overrides(Args(teacher="t")) == {}

@@ -3,6 +3,7 @@ DAgger distillation into the point-cloud student (`dextag.rl.distill`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,10 +28,39 @@ class Args:
     num_envs: int | None = None
     steps_per_iter: int | None = None
     updates_per_iter: int | None = None  # minibatch updates per iteration (0: full epochs over the dataset)
+    batch_size: int | None = None
+    learning_rate: float | None = None
+    learning_rate_final: float | None = None  # linear decay to this over the iterations
+    buffer_size: int | None = None  # aggregated samples kept (FIFO)
+    # student size and camera (the fit cost is mostly the PointNet: points x per-point widths)
+    n_points: int | None = None  # points per cloud (camera.n_points)
+    camera_size: tuple[int, int] | None = None  # ray-cast image width, height
+    point_hidden: tuple[int, ...] | None = None  # PointNet per-point hidden widths
+    point_latent: int | None = None  # PointNet output width
     eval: Path | None = None  # evaluate this distill run: student vs teacher completion (object-only terminations)
     eval_split: str = "train"  # with --split: which references to evaluate (train | eval)
     threads: int | None = 1  # torch intra-op threads (1 is fastest on a shared CPU)
     quiet: bool = False
+
+
+def _overrides(args: Args) -> dict:
+    """DistillConfig fields given on the command line (None: the budget preset's / the default)."""
+    from dextag.rl.distill import StudentModelConfig
+    from dextag.sensors.camera import WristCameraConfig
+
+    top = ("iterations", "num_envs", "steps_per_iter", "updates_per_iter", "batch_size", "learning_rate",
+           "learning_rate_final", "buffer_size")
+    out = {k: getattr(args, k) for k in top if getattr(args, k) is not None}
+    cam = {"n_points": args.n_points}
+    if args.camera_size is not None:
+        cam["width"], cam["height"] = args.camera_size
+    cam = {k: v for k, v in cam.items() if v is not None}
+    model = {k: v for k, v in (("point_hidden", args.point_hidden), ("point_latent", args.point_latent)) if v is not None}
+    if cam:
+        out["camera"] = dataclasses.replace(WristCameraConfig(), **cam)
+    if model:
+        out["model"] = dataclasses.replace(StudentModelConfig(), **model)
+    return out
 
 
 def main(argv: list[str]) -> int:
@@ -57,10 +87,8 @@ def main(argv: list[str]) -> int:
     else:
         if not args.teacher or not (Path(args.teacher) / "config.json").is_file():
             raise DextagError(f"distill:TEACHER_RUN: expected a `dextag train` run directory, found {args.teacher!r}")
-        overrides = {k: getattr(args, k) for k in ("iterations", "num_envs", "steps_per_iter", "updates_per_iter")
-                     if getattr(args, k) is not None}
         cfg = budget_config(args.budget, teacher=str(args.teacher), seed=args.seed, split=args.split,
-                            beta0=args.beta0, beta_decay=args.beta_decay, **overrides)
+                            beta0=args.beta0, beta_decay=args.beta_decay, **_overrides(args))
         out = args.out or Path("runs") / f"distill__{Path(args.teacher).name}__s{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
         run = distill(cfg, out, progress=not args.quiet)
     print(f"run: {run}")

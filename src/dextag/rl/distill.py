@@ -230,6 +230,7 @@ class DistillConfig:
     updates_per_iter: int = 0  # > 0: this many random minibatches per iteration instead (cost stays flat)
     batch_size: int = 512
     learning_rate: float = 5e-4
+    learning_rate_final: float | None = None  # linear decay to this by the last iteration (None: constant)
     buffer_size: int = 50_000  # aggregated (obs, teacher action) pairs kept (FIFO)
     split: str | None = None  # split JSON (train ids); None: every reference
     save_every_it: int = 5
@@ -239,12 +240,28 @@ class DistillConfig:
     def beta(self, iteration: int) -> float:
         return self.beta0 * self.beta_decay ** iteration
 
+    def lr(self, iteration: int) -> float:
+        if self.learning_rate_final is None:
+            return self.learning_rate
+        frac = iteration / max(self.iterations - 1, 1)
+        return self.learning_rate + (self.learning_rate_final - self.learning_rate) * min(frac, 1.0)
+
     def check(self) -> None:
         if not 0.0 <= self.beta0 <= 1.0 or not 0.0 <= self.beta_decay <= 1.0:
             raise DextagError(f"distill:beta: expected beta0, beta_decay in [0, 1], found {self.beta0}, {self.beta_decay}")
         for name in ("iterations", "num_envs", "steps_per_iter", "epochs", "batch_size", "buffer_size"):
             if getattr(self, name) < 1:
                 raise DextagError(f"distill:{name}: expected >= 1, found {getattr(self, name)}")
+        sizes = {"camera.n_points": self.camera.n_points, "camera.width": self.camera.width,
+                 "camera.height": self.camera.height, "model.point_latent": self.model.point_latent,
+                 **{f"model.point_hidden[{i}]": h for i, h in enumerate(self.model.point_hidden)}}
+        for name, v in sizes.items():
+            if v < 1:
+                raise DextagError(f"distill:{name}: expected >= 1, found {v}")
+        for name in ("learning_rate", "learning_rate_final"):
+            v = getattr(self, name)
+            if v is not None and not v > 0:
+                raise DextagError(f"distill:{name}: expected > 0, found {v}")
 
 
 def budget_config(budget: str, **overrides) -> DistillConfig:
@@ -335,6 +352,8 @@ class Distiller:
         while self.iteration < cfg.iterations:
             t0 = time.perf_counter()
             beta = cfg.beta(self.iteration)
+            for group in self.optimizer.param_groups:
+                group["lr"] = cfg.lr(self.iteration)
             comps, mismatch = [], []
             for _ in range(cfg.steps_per_iter):
                 with torch.no_grad():
