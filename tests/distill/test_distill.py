@@ -159,3 +159,16 @@ def test_distill_cli_size_options_reach_the_config():
     assert out["model"].delta_on_last_action  # the other fields keep their defaults
     assert (out["batch_size"], out["learning_rate_final"]) == (128, 1e-4)
     assert _overrides(Args(teacher="t")) == {}
+
+
+def test_action_loss_weights_count_radians_over_the_joint_scale():
+    from dextag.rl.distill import action_loss_weights
+
+    half = torch.tensor([6.0, 2.0] + [1.0] * 5 + [0.5] * 20)
+    w = action_loss_weights(half, (0.1, 0.5))
+    raw = torch.tensor([60.0 ** 2, 20.0 ** 2] + [10.0 ** 2] * 5 + [1.0] * 20)  # (half / scale)^2 by hand
+    torch.testing.assert_close(w, raw / raw.mean())
+    assert w.mean().item() == pytest.approx(1.0)
+    torch.testing.assert_close(action_loss_weights(half, None), torch.ones(27))
+    with pytest.raises(DextagError, match="joint_loss_scales"):
+        DistillConfig(joint_loss_scales=(0.0, 0.5)).check()

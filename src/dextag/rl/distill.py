@@ -34,7 +34,7 @@ import torch.nn as nn
 from tensordict import TensorDict
 from tqdm import tqdm
 
-from dextag.constants import FUTURE_FRAMES, N_ACTIONS
+from dextag.constants import FUTURE_FRAMES, N_ACTIONS, N_ARM_JOINTS
 from dextag.envs.obs import STUDENT_FUTURE_DIM, group_shape, obs_spec
 from dextag.errors import DextagError
 from dextag.sensors.camera import WristCamera, WristCameraConfig, to_point_cloud
@@ -233,6 +233,10 @@ class DistillConfig:
     learning_rate_final: float | None = None  # linear decay to this by the last iteration (None: constant)
     buffer_size: int = 50_000  # aggregated (obs, teacher action) pairs kept (FIFO)
     split: str | None = None  # split JSON (train ids); None: every reference
+    # the fit loss weighs each joint's error in radians by 1 / scale^2 (None: plain MSE on the normalised
+    # actions). Normalised over the ctrlrange, an xArm joint (+-6.28 rad) counts 40x less than a finger joint
+    # (+-1 rad) for the same error in radians, yet moves the hand ~5x more per radian (0.5 m vs 0.1 m lever).
+    joint_loss_scales: tuple[float, float] | None = (0.1, 0.5)  # rad: (arm, hand), the residual teacher's scales
     save_every_it: int = 5
     camera: WristCameraConfig = field(default_factory=WristCameraConfig)
     model: StudentModelConfig = field(default_factory=StudentModelConfig)
@@ -258,10 +262,23 @@ class DistillConfig:
         for name, v in sizes.items():
             if v < 1:
                 raise DextagError(f"distill:{name}: expected >= 1, found {v}")
+        if self.joint_loss_scales is not None and not all(v > 0 for v in self.joint_loss_scales):
+            raise DextagError(f"distill:joint_loss_scales: expected two scales > 0 (arm, hand), found {self.joint_loss_scales}")
         for name in ("learning_rate", "learning_rate_final"):
             v = getattr(self, name)
             if v is not None and not v > 0:
                 raise DextagError(f"distill:{name}: expected > 0, found {v}")
+
+
+def action_loss_weights(half_range: torch.Tensor, joint_scales: tuple[float, float] | None) -> torch.Tensor:
+    """(27,) weights of the squared error of normalised actions: error in radians (x half ctrlrange) over the
+    joint's scale (arm, hand), squared, then divided by their mean (the loss stays ~1 in size). None: ones."""
+    if joint_scales is None:
+        return torch.ones_like(half_range)
+    arm, hand = joint_scales
+    scale = torch.cat([torch.full((N_ARM_JOINTS,), float(arm)), torch.full((len(half_range) - N_ARM_JOINTS,), float(hand))])
+    w = (half_range / scale.to(half_range)).square()
+    return w / w.mean()
 
 
 def budget_config(budget: str, **overrides) -> DistillConfig:
@@ -283,6 +300,9 @@ def config_from_dict(d: dict) -> DistillConfig:
     cam = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
     model = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("model", {}).items()}
     model.setdefault("delta_on_last_action", False)  # runs saved before the option predict the action itself
+    d.setdefault("joint_loss_scales", None)  # ... and fit the plain MSE
+    if d["joint_loss_scales"] is not None:
+        d["joint_loss_scales"] = tuple(d["joint_loss_scales"])
     return DistillConfig(**d, camera=WristCameraConfig(**cam), model=StudentModelConfig(**model))
 
 
@@ -313,6 +333,10 @@ class Distiller:
         self.optimizer = torch.optim.Adam(self.student.parameters(), lr=cfg.learning_rate)
         self.iteration, self.env_steps = 0, 0
         self.buffer: dict[str, torch.Tensor] = {}
+        # the env's ctrlrange when it has one (TrackingEnv); the toy test envs fit the plain MSE
+        high, low = getattr(env, "ctrl_high", None), getattr(env, "ctrl_low", None)
+        self.loss_weights = (action_loss_weights(((high - low) / 2).float().cpu(), cfg.joint_loss_scales)
+                             if high is not None else torch.ones(env.num_actions))
         self.completions: list[float] = []
 
     # dataset --------------------------------------------------------------------------------------
@@ -336,7 +360,7 @@ class Distiller:
         losses = []
         for idx in self._batches(n):
             pred = self.student(*(self.buffer[g][idx] for g in STUDENT_GROUPS))
-            loss = (pred - self.buffer["target"][idx]).square().mean()
+            loss = ((pred - self.buffer["target"][idx]).square() * self.loss_weights).mean()
             self.optimizer.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(self.student.parameters(), 1.0)
