@@ -153,11 +153,11 @@ def test_distill_cli_size_options_reach_the_config():
     from dextag.rl.cli_distill import Args, _overrides
 
     out = _overrides(Args(teacher="t", n_points=64, camera_size=(32, 24), point_hidden=(16, 32), point_latent=48,
-                          batch_size=128, learning_rate_final=1e-4))
+                          batch_size=128, learning_rate_final=1e-4, joint_loss_scales=(0.1, 0.2)))
     assert (out["camera"].n_points, out["camera"].width, out["camera"].height) == (64, 32, 24)
     assert (out["model"].point_hidden, out["model"].point_latent) == ((16, 32), 48)
     assert out["model"].delta_on_last_action  # the other fields keep their defaults
-    assert (out["batch_size"], out["learning_rate_final"]) == (128, 1e-4)
+    assert (out["batch_size"], out["learning_rate_final"], out["joint_loss_scales"]) == (128, 1e-4, (0.1, 0.2))
     assert _overrides(Args(teacher="t")) == {}
 
 
