@@ -119,6 +119,9 @@ def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
     assert obs2["policy"][:, last].abs().max() > 0.01
     torch.testing.assert_close(seen[0][:, last], torch.zeros(2, 27), atol=1e-4, rtol=0)
     torch.testing.assert_close(seen[0][:, :last.start], obs2["policy"][:, :last.start])
+    # the fit weights come from this env's ctrlrange: an xArm joint (+-6.28 rad) outweighs a finger joint
+    w = Distiller(pce, lambda o: torch.zeros(2, 27), DistillConfig(model=SMALL)).loss_weights
+    assert w.shape == (27,) and w[0] > 100 * w[7] and w.mean().item() == pytest.approx(1.0)
 
 
 def test_student_head_predicts_the_change_from_the_last_action():
@@ -153,12 +156,13 @@ def test_distill_cli_size_options_reach_the_config():
     from dextag.rl.cli_distill import Args, _overrides
 
     out = _overrides(Args(teacher="t", n_points=64, camera_size=(32, 24), point_hidden=(16, 32), point_latent=48,
-                          batch_size=128, learning_rate_final=1e-4, joint_loss_scales=(0.1, 0.2)))
+                          batch_size=128, learning_rate_final=1e-4, joint_loss_scales=(0.1, 0.2),
+                          frame0_fraction=0.5))
     assert (out["camera"].n_points, out["camera"].width, out["camera"].height) == (64, 32, 24)
     assert (out["model"].point_hidden, out["model"].point_latent) == ((16, 32), 48)
     assert out["model"].delta_on_last_action  # the other fields keep their defaults
     assert (out["batch_size"], out["learning_rate_final"], out["joint_loss_scales"]) == (128, 1e-4, (0.1, 0.2))
-    assert _overrides(Args(teacher="t")) == {}
+    assert out["frame0_fraction"] == 0.5 and _overrides(Args(teacher="t")) == {}
 
 
 def test_action_loss_weights_count_radians_over_the_joint_scale():
