@@ -154,16 +154,19 @@ def test_learning_rate_decays_linearly_and_bad_sizes_are_rejected():
 
 def test_distill_cli_size_options_reach_the_config():
     from dextag.rl.cli_distill import Args, _overrides
+    from dextag.rl.distill import budget_config
 
-    out = _overrides(Args(teacher="t", n_points=64, camera_size=(32, 24), point_hidden=(16, 32), point_latent=48,
-                          batch_size=128, learning_rate_final=1e-4, joint_loss_scales=(0.1, 0.2),
-                          frame0_fraction=0.5))
-    assert (out["camera"].n_points, out["camera"].width, out["camera"].height) == (64, 32, 24)
-    assert (out["model"].point_hidden, out["model"].point_latent) == ((16, 32), 48)
-    assert out["model"].delta_on_last_action  # the other fields keep their defaults
-    assert (out["batch_size"], out["learning_rate_final"], out["joint_loss_scales"]) == (128, 1e-4, (0.1, 0.2))
-    assert out["frame0_fraction"] == 0.5 and _overrides(Args(teacher="t")) == {}
-
+    out = _overrides(Args(teacher="t", n_points=64, point_latent=48, batch_size=128, learning_rate_final=1e-4,
+                          joint_loss_scales=(0.1, 0.2), frame0_fraction=0.5))
+    assert out == {"batch_size": 128, "learning_rate_final": 1e-4, "joint_loss_scales": (0.1, 0.2),
+                   "frame0_fraction": 0.5, "camera": {"n_points": 64}, "model": {"point_latent": 48}}
+    assert _overrides(Args(teacher="t")) == {}
+    # merged into the preset: the cpu preset's 48x36 camera and PointNet widths stay, the given fields change
+    cfg = budget_config("cpu", **out)
+    assert (cfg.camera.n_points, cfg.camera.width, cfg.camera.height) == (64, 48, 36)
+    assert (cfg.model.point_hidden, cfg.model.point_latent, cfg.model.delta_on_last_action) == ((32, 64), 48, True)
+    assert (cfg.batch_size, cfg.learning_rate, cfg.updates_per_iter) == (128, 1e-3, 120)
+    assert budget_config("gpu").camera.n_points == 256  # the gpu preset keeps the full-size student
 
 def test_action_loss_weights_count_radians_over_the_joint_scale():
     from dextag.rl.distill import action_loss_weights

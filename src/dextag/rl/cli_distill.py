@@ -3,7 +3,6 @@ DAgger distillation into the point-cloud student (`dextag.rl.distill`)."""
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,23 +45,19 @@ class Args:
 
 
 def _overrides(args: Args) -> dict:
-    """DistillConfig fields given on the command line (None: the budget preset's / the default)."""
-    from dextag.rl.distill import StudentModelConfig
-    from dextag.sensors.camera import WristCameraConfig
-
+    """DistillConfig fields given on the command line (None: the budget preset's / the default);
+    `camera` and `model` as dicts of their fields."""
     top = ("iterations", "num_envs", "steps_per_iter", "updates_per_iter", "batch_size", "learning_rate",
-           "learning_rate_final", "buffer_size", "joint_loss_scales",
-           "frame0_fraction")
+           "learning_rate_final", "buffer_size", "joint_loss_scales", "frame0_fraction")
     out = {k: getattr(args, k) for k in top if getattr(args, k) is not None}
-    cam = {"n_points": args.n_points}
+    camera = {"n_points": args.n_points}
     if args.camera_size is not None:
-        cam["width"], cam["height"] = args.camera_size
-    cam = {k: v for k, v in cam.items() if v is not None}
-    model = {k: v for k, v in (("point_hidden", args.point_hidden), ("point_latent", args.point_latent)) if v is not None}
-    if cam:
-        out["camera"] = dataclasses.replace(WristCameraConfig(), **cam)
-    if model:
-        out["model"] = dataclasses.replace(StudentModelConfig(), **model)
+        camera["width"], camera["height"] = args.camera_size
+    model = {"point_hidden": args.point_hidden, "point_latent": args.point_latent}
+    for key, fields in (("camera", camera), ("model", model)):
+        given = {k: v for k, v in fields.items() if v is not None}
+        if given:
+            out[key] = given
     return out
 
 

@@ -215,9 +215,20 @@ class ResidualTeacher:
 
 # --- configuration -----------------------------------------------------------------------------------
 
-# name -> (iterations, num_envs, steps_per_iter): `--budget`. cpu: sized for <= 1 h on the shared 2-core box.
-# cpu: measured ~12 env steps/s for the rollout and ~2.5 s per 256-sample update on the shared box.
-DISTILL_BUDGETS = {"smoke": (2, 8, 8), "cpu": (12, 32, 24), "gpu": (300, 1024, 48)}
+# name -> (iterations, num_envs, steps_per_iter): `--budget`. cpu: sized for <= 1 h on the shared 2-core box
+# (40 iterations: 27 min with 3-4 jobs sharing it, 2026-12-17).
+DISTILL_BUDGETS = {"smoke": (2, 8, 8), "cpu": (40, 64, 32), "gpu": (300, 1024, 48)}
+# The CPU presets' student: 128 points from a 48x36 ray image and a narrower PointNet cost a quarter of the
+# default's fit time per update (0.17 vs 1.1 s for 256 samples, one thread), so ten times more updates fit in
+# the budget; on the pen-pickup teacher this recipe gave 86.5 % vs 61.0 % (results/distill_pen_cpu).
+CPU_STUDENT = {"camera": {"width": 48, "height": 36, "n_points": 128},
+               "model": {"point_hidden": (32, 64), "point_latent": 128}}
+PRESET_FIT = {
+    "smoke": {"updates_per_iter": 12, "batch_size": 256, **CPU_STUDENT},
+    "cpu": {"updates_per_iter": 120, "batch_size": 256, "learning_rate": 1e-3, "learning_rate_final": 1e-4,
+            "buffer_size": 100_000, **CPU_STUDENT},
+    "gpu": {},
+}
 
 @dataclass
 class DistillConfig:
@@ -289,12 +300,17 @@ def action_loss_weights(half_range: torch.Tensor, joint_scales: tuple[float, flo
 
 
 def budget_config(budget: str, **overrides) -> DistillConfig:
-    """A DistillConfig with the iterations / envs / steps of a `DISTILL_BUDGETS` preset."""
+    """A DistillConfig with the iterations / envs / steps and fit settings of a preset. `overrides`: fields,
+    with `camera` / `model` given as dicts of their fields (merged into the preset's)."""
     if budget not in DISTILL_BUDGETS:
         raise DextagError(f"distill:--budget: expected one of {', '.join(DISTILL_BUDGETS)}, found {budget!r}")
     it, n, steps = DISTILL_BUDGETS[budget]
-    sized = {"updates_per_iter": 12, "batch_size": 256} if budget in ("smoke", "cpu") else {}
-    return DistillConfig(**{"iterations": it, "num_envs": n, "steps_per_iter": steps, **sized, **overrides})
+    fields = {"iterations": it, "num_envs": n, "steps_per_iter": steps, **PRESET_FIT[budget]}
+    for key, value in overrides.items():
+        fields[key] = {**fields.get(key, {}), **value} if key in ("camera", "model") else value
+    camera = dataclasses.replace(WristCameraConfig(), **fields.pop("camera", {}))
+    model = dataclasses.replace(StudentModelConfig(), **fields.pop("model", {}))
+    return DistillConfig(**fields, camera=camera, model=model)
 
 
 def config_to_dict(cfg: DistillConfig) -> dict:
