@@ -148,6 +148,8 @@ def test_learning_rate_decays_linearly_and_bad_sizes_are_rejected():
 
     with pytest.raises(DextagError, match=r"camera.n_points: expected >= 1, found 0"):
         DistillConfig(camera=dataclasses.replace(WristCameraConfig(), n_points=0)).check()
+    with pytest.raises(DextagError, match="augment_scale: expected >= 0"):
+        DistillConfig(augment_scale=-1.0).check()
     with pytest.raises(DextagError, match="learning_rate_final: expected > 0"):
         DistillConfig(learning_rate_final=0.0).check()
 
@@ -157,9 +159,10 @@ def test_distill_cli_size_options_reach_the_config():
     from dextag.rl.distill import budget_config
 
     out = _overrides(Args(teacher="t", n_points=64, point_latent=48, batch_size=128, learning_rate_final=1e-4,
-                          joint_loss_scales=(0.1, 0.2), frame0_fraction=0.5))
+                          joint_loss_scales=(0.1, 0.2), frame0_fraction=0.5, augment_scale=1.0))
     assert out == {"batch_size": 128, "learning_rate_final": 1e-4, "joint_loss_scales": (0.1, 0.2),
-                   "frame0_fraction": 0.5, "camera": {"n_points": 64}, "model": {"point_latent": 48}}
+                   "frame0_fraction": 0.5, "augment_scale": 1.0, "camera": {"n_points": 64},
+                   "model": {"point_latent": 48}}
     assert _overrides(Args(teacher="t")) == {}
     # merged into the preset: the cpu preset's 48x36 camera and PointNet widths stay, the given fields change
     cfg = budget_config("cpu", **out)

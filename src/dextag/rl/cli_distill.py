@@ -31,6 +31,7 @@ class Args:
     learning_rate: float | None = None
     learning_rate_final: float | None = None  # linear decay to this over the iterations
     buffer_size: int | None = None  # aggregated samples kept (FIFO)
+    augment_scale: float | None = None  # SE(2) + scale augmentation of the rollouts (default: the teacher's)
     frame0_fraction: float | None = None  # share of episodes started at frame 0 (default: the teacher's)
     joint_loss_scales: tuple[float, float] | None = None  # rad (arm, hand): the fit weighs errors by 1/scale^2
     # student size and camera (the fit cost is mostly the PointNet: points x per-point widths)
@@ -48,7 +49,8 @@ def _overrides(args: Args) -> dict:
     """DistillConfig fields given on the command line (None: the budget preset's / the default);
     `camera` and `model` as dicts of their fields."""
     top = ("iterations", "num_envs", "steps_per_iter", "updates_per_iter", "batch_size", "learning_rate",
-           "learning_rate_final", "buffer_size", "joint_loss_scales", "frame0_fraction")
+           "learning_rate_final", "buffer_size", "joint_loss_scales", "frame0_fraction",
+           "augment_scale")
     out = {k: getattr(args, k) for k in top if getattr(args, k) is not None}
     camera = {"n_points": args.n_points}
     if args.camera_size is not None:

@@ -179,14 +179,14 @@ class PointCloudEnv:
 
 def make_student_env(teacher_cfg, num_envs: int | None, mode: str = "train", ids=None, seed: int = 0,
                      camera: WristCameraConfig = WristCameraConfig(), refs_path: str | None = None,
-                     frame0_fraction: float | None = None) -> PointCloudEnv:
+                     frame0_fraction: float | None = None, augment_scale: float | None = None) -> PointCloudEnv:
     """The teacher's task (pickup cut included), references and augmentation in student mode (object-only
     terminations, absolute actions; see `ResidualTeacher` for a residual teacher) with the point cloud.
     `num_envs=None`: the budget's count in train mode, one env per reference in eval mode."""
     from dextag.rl.env_factory import make_env
 
     env = make_env(teacher_cfg, mode, ids, num_envs=num_envs, student=True, refs_path=refs_path, seed=seed,
-                   frame0_fraction=frame0_fraction)
+                   frame0_fraction=frame0_fraction, augment_scale=augment_scale)
     return PointCloudEnv(env, camera, seed)
 
 
@@ -249,6 +249,7 @@ class DistillConfig:
     # share of rollout episodes started at frame 0 (None: the teacher's RSI setting). Eval and deployment start
     # at frame 0, so the approach from the first frame is where the student must be good.
     frame0_fraction: float | None = None
+    augment_scale: float | None = None  # SE(2) + scale augmentation of the rollouts (None: the teacher's)
     # the fit loss weighs each joint's error in radians by 1 / scale^2 (None: plain MSE on the normalised
     # actions). Normalised over the ctrlrange, an xArm joint (+-6.28 rad) counts 40x less than a finger joint
     # (+-1 rad) for the same error in radians, yet moves the hand ~5x more per radian (0.5 m vs 0.1 m lever).
@@ -280,6 +281,8 @@ class DistillConfig:
                 raise DextagError(f"distill:{name}: expected >= 1, found {v}")
         if self.frame0_fraction is not None and not 0.0 <= self.frame0_fraction <= 1.0:
             raise DextagError(f"distill:frame0_fraction: expected a share in [0, 1], found {self.frame0_fraction}")
+        if self.augment_scale is not None and self.augment_scale < 0:
+            raise DextagError(f"distill:augment_scale: expected >= 0, found {self.augment_scale}")
         if self.joint_loss_scales is not None and not all(v > 0 for v in self.joint_loss_scales):
             raise DextagError(f"distill:joint_loss_scales: expected two scales > 0 (arm, hand), found {self.joint_loss_scales}")
         for name in ("learning_rate", "learning_rate_final"):
@@ -575,7 +578,8 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
 
         teacher_cfg = load_teacher_config(Path(cfg.teacher) / "config.json")
         env = env or make_student_env(teacher_cfg, cfg.num_envs, "train", split_ids(cfg.split, "train"), cfg.seed,
-                                      cfg.camera, frame0_fraction=cfg.frame0_fraction)
+                                      cfg.camera, frame0_fraction=cfg.frame0_fraction,
+                                      augment_scale=cfg.augment_scale)
         if teacher is None:
             teacher = load_policy(Path(cfg.teacher), env)[0]
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
