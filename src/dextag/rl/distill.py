@@ -218,9 +218,10 @@ class ResidualTeacher:
 # name -> (iterations, num_envs, steps_per_iter): `--budget`. cpu: sized for <= 1 h on the shared 2-core box
 # (40 iterations: 27 min with 3-4 jobs sharing it, 2026-12-17).
 DISTILL_BUDGETS = {"smoke": (2, 8, 8), "cpu": (40, 64, 32), "gpu": (300, 1024, 48)}
-# The CPU presets' student: 128 points from a 48x36 ray image and a narrower PointNet cost a quarter of the
+# The CPU presets' student: 128 points from a 48x36 ray image and a narrower PointNet cost a sixth of the
 # default's fit time per update (0.17 vs 1.1 s for 256 samples, one thread), so ten times more updates fit in
-# the budget; on the pen-pickup teacher this recipe gave 86.5 % vs 61.0 % (results/distill_pen_cpu).
+# the budget. On the pen-pickup teacher this recipe gave 86.5 % with the weighted fit (`joint_loss_scales`)
+# and 63.2 % with the plain MSE (results/distill_pen_cpu/weighted_fit).
 CPU_STUDENT = {"camera": {"width": 48, "height": 36, "n_points": 128},
                "model": {"point_hidden": (32, 64), "point_latent": 128}}
 PRESET_FIT = {
