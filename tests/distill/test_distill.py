@@ -171,6 +171,7 @@ def test_distill_cli_size_options_reach_the_config():
     assert (cfg.batch_size, cfg.learning_rate, cfg.updates_per_iter) == (128, 1e-3, 120)
     assert budget_config("gpu").camera.n_points == 256  # the gpu preset keeps the full-size student
 
+
 def test_action_loss_weights_count_radians_over_the_joint_scale():
     from dextag.rl.distill import action_loss_weights
 

@@ -178,15 +178,13 @@ class PointCloudEnv:
 
 
 def make_student_env(teacher_cfg, num_envs: int | None, mode: str = "train", ids=None, seed: int = 0,
-                     camera: WristCameraConfig = WristCameraConfig(), refs_path: str | None = None,
-                     frame0_fraction: float | None = None, augment_scale: float | None = None) -> PointCloudEnv:
+                     camera: WristCameraConfig = WristCameraConfig(), refs_path: str | None = None) -> PointCloudEnv:
     """The teacher's task (pickup cut included), references and augmentation in student mode (object-only
     terminations, absolute actions; see `ResidualTeacher` for a residual teacher) with the point cloud.
     `num_envs=None`: the budget's count in train mode, one env per reference in eval mode."""
     from dextag.rl.env_factory import make_env
 
-    env = make_env(teacher_cfg, mode, ids, num_envs=num_envs, student=True, refs_path=refs_path, seed=seed,
-                   frame0_fraction=frame0_fraction, augment_scale=augment_scale)
+    env = make_env(teacher_cfg, mode, ids, num_envs=num_envs, student=True, refs_path=refs_path, seed=seed)
     return PointCloudEnv(env, camera, seed)
 
 
@@ -578,9 +576,10 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
         from dextag.rl.train import load_policy, split_ids
 
         teacher_cfg = load_teacher_config(Path(cfg.teacher) / "config.json")
-        env = env or make_student_env(teacher_cfg, cfg.num_envs, "train", split_ids(cfg.split, "train"), cfg.seed,
-                                      cfg.camera, frame0_fraction=cfg.frame0_fraction,
-                                      augment_scale=cfg.augment_scale)
+        # the rollouts' start-frame and augmentation settings: the teacher's unless this config sets them
+        rollout = {k: getattr(cfg, k) for k in ("frame0_fraction", "augment_scale") if getattr(cfg, k) is not None}
+        env = env or make_student_env(dataclasses.replace(teacher_cfg, **rollout), cfg.num_envs, "train",
+                                      split_ids(cfg.split, "train"), cfg.seed, cfg.camera)
         if teacher is None:
             teacher = load_policy(Path(cfg.teacher), env)[0]
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":

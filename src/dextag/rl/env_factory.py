@@ -44,14 +44,12 @@ def pickup_lengths(path: str, ids: list[str], lengths: torch.Tensor, control_dt:
 
 
 def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None, student: bool = False,
-             refs_path: str | None = None, seed: int | None = None, frame0_fraction: float | None = None,
-             augment_scale: float | None = None):
+             refs_path: str | None = None, seed: int | None = None):
     """`TrackingEnv` for `cfg` (a `rl.config.TrainConfig`): the run's task, references and augmentation.
 
     `num_envs` overrides the count (default: the budget's in train mode, one per reference in eval mode).
     `student=True`: the distillation env of the same task: object-only terminations and absolute actions
-    (the student has no reference joints to add a residual to); `refs_path`/`seed`/`frame0_fraction` (share of
-    episodes started at frame 0 instead of a random reference frame)/`augment_scale` override the run's."""
+    (the student has no reference joints to add a residual to); `refs_path`/`seed` override the run's."""
     from dextag.envs.augment import AugmentConfig
     from dextag.envs.reference import ReferenceSet
     from dextag.envs.terminations import TerminationLimits
@@ -73,7 +71,7 @@ def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None,
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
                                 seed=cfg.seed if seed is None else seed, device=cfg.device, print_spec=False,
                                 student=student, action_mode="absolute" if student else cfg.action_mode,
-                                backend=backend, rsi_frame0_fraction=cfg.frame0_fraction if frame0_fraction is None else frame0_fraction,
+                                backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
                                 reward_scale=cfg.reward_scale, terminations=limits,
-                                augment=AugmentConfig().scaled(cfg.augment_scale if augment_scale is None else augment_scale))
+                                augment=AugmentConfig().scaled(cfg.augment_scale))
     return TrackingEnv(env_cfg, refs)
