@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from dextag.retarget.ik import ArmIKConfig, HandIKConfig, solve_arm, solve_hand
+from dextag.retarget.ik import ArmIKConfig, HandIKConfig, clearance_residual, solve_arm, solve_hand
 from dextag.retarget.kinematics import XARM_HOME, ArmChain, HandChain
 from dextag.retarget.reference import moving_average
 
@@ -54,3 +54,57 @@ def test_moving_average_hand_computed():
     x = torch.tensor([[0.0], [3.0], [6.0], [9.0]])
     out = moving_average(x, 3)
     torch.testing.assert_close(out[:, 0], torch.tensor([1.0, 3.0, 6.0, 8.0]))  # edges repeat the end values
+
+
+def test_clearance_residual_hand_computed():
+    # origin 1 sits 0.05 m under the 0.1 m clearance; joint 0 (axis +y through (0, 0, 0.2)) turning by +d
+    # moves it by axis x (o1 - o0) = (-0.15, 0, -0.1) d, so the residual 2 * (0.1 - z) grows by 2 * 0.1 d
+    origins = torch.zeros(1, 7, 3, dtype=torch.float64)
+    origins[0, :, 2] = 0.3
+    origins[0, 0] = torch.tensor([0.0, 0.0, 0.2])
+    origins[0, 1] = torch.tensor([0.1, 0.0, 0.05])
+    origins[0, 2] = torch.tensor([0.1, 0.0, 0.15])  # the midpoint of origins 1 and 2 is at 0.1: not below
+    axes = torch.zeros(1, 7, 3, dtype=torch.float64)
+    axes[0, :, 1] = 1.0
+    res, jac = clearance_residual(origins, axes, ((1, 1), (1, 2)), height=0.1, weight=2.0)
+    torch.testing.assert_close(res, torch.tensor([[0.1, 0.0]], dtype=torch.float64))
+    expected = torch.zeros(1, 2, 7, dtype=torch.float64)
+    expected[0, 0, 0] = 0.2
+    torch.testing.assert_close(jac, expected)
+
+
+def test_clearance_jacobian_matches_finite_differences():
+    arm = ArmChain.xarm7()
+    cfg = ArmIKConfig(table_clearance=10.0)  # every point active
+    q = torch.tensor(XARM_HOME, dtype=torch.float64)[None] + 0.4 * torch.randn(
+        4, 7, generator=torch.Generator().manual_seed(2), dtype=torch.float64)
+
+    def residual(qq):
+        _, _, origins, axes = arm.fk(qq)
+        return clearance_residual(origins, axes, cfg.clearance_points, cfg.table_clearance, cfg.clearance_weight)
+
+    res, jac = residual(q)
+    eps = 1e-6
+    for k in range(7):
+        dq = torch.zeros_like(q)
+        dq[:, k] = eps
+        numeric = (residual(q + dq)[0] - residual(q - dq)[0]) / (2 * eps)
+        torch.testing.assert_close(jac[..., k], numeric, atol=1e-6, rtol=1e-5)
+
+
+def test_arm_retarget_keeps_the_wrist_above_the_table():
+    # a writing frame of a synthetic pen demo: this posture reaches the palm with the wrist joints 27 mm under
+    # the table top; the retargeted arm reaches the same palm pose with every clearance point above it
+    from dextag.geometry import mat_to_quat
+    from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm
+
+    _, arm = default_chains()
+    q_dip = torch.tensor([[0.76, 1.22, 0.05, 1.17, 2.57, -1.66, 1.84]], dtype=torch.float64)
+    pos, rot, origins, _ = arm.fk(q_dip)
+    assert origins[0, 4:6, 2].max() < 0
+    cfg = RetargetConfig()
+    q, pe, re, bad = retarget_arm(pos.expand(8, 3).numpy(), mat_to_quat(rot).expand(8, 4).numpy(), arm, cfg)
+    _, _, origins, _ = arm.fk(q)
+    points = torch.stack([0.5 * (origins[:, a, 2] + origins[:, b, 2]) for a, b in cfg.arm_ik.clearance_points], -1)
+    assert points.min() > cfg.arm_ik.table_clearance - 0.01
+    assert pe.max() < 2e-3 and re.max() < 1e-2 and not bad.any()

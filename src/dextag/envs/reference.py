@@ -17,6 +17,7 @@ import torch
 from dextag.constants import CONTROL_DT, N_FINGERS, TACTILE_PIXELS
 from dextag.errors import DextagError
 from dextag.geometry import inverse_transform_points, quat_slerp, transform_points
+from dextag.retarget.table_check import ARM_TABLE_KEY
 
 Tensor = torch.Tensor
 
@@ -214,9 +215,14 @@ UNREACHABLE_KEY = "arm_unreachable"  # extras written by `dextag retarget`: (T,)
 
 
 def start_frames_ok(d) -> np.ndarray:
-    """(T,) bool: frames where the retargeted arm reaches the wrist pose (training starts only there)."""
-    bad = d.extras.get(UNREACHABLE_KEY) if d.extras else None
-    return np.ones(d.num_frames, bool) if bad is None else ~np.asarray(bad).astype(bool)
+    """(T,) bool: frames where the retargeted arm reaches the wrist pose without touching the table (training
+    starts only there; a start in the table is an `arm_contact` termination at once)."""
+    ok = np.ones(d.num_frames, bool)
+    for key in (UNREACHABLE_KEY, ARM_TABLE_KEY):
+        bad = d.extras.get(key) if d.extras else None
+        if bad is not None:
+            ok &= ~np.asarray(bad).astype(bool)
+    return ok
 
 
 def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:

@@ -2,7 +2,7 @@
 
 Fills `hand_qpos (T,20)` and `arm_qpos (T,7)` and stores residuals in the demo extras
 (`retarget_tip_residual (T,5)` m, `arm_palm_pos_error (T,)` m, `arm_palm_rot_error (T,)` rad,
-`arm_unreachable (T,)`). Prints a JSON summary and lists demos with unreachable frames.
+`arm_unreachable (T,)`, `arm_table_contact (T,)`: an arm link in the table). Prints a JSON summary and lists demos with unreachable frames.
 """
 
 from __future__ import annotations
@@ -42,7 +42,11 @@ def main(argv: list[str]) -> int:
     bad = {k: v["unreachable_frames"] for k, v in summary["demos"].items() if v["unreachable_frames"]}
     print(json.dumps({"out": str(args.out), "demos": len(summary["demos"]),
                       "tip_residual_mean_mm": summary["tip_residual_mean_mm"],
-                      "unreachable_frames": summary["unreachable_frames"]}))
+                      "unreachable_frames": summary["unreachable_frames"],
+                      "arm_table_frames": summary["arm_table_frames"]}))
     for demo_id, n in bad.items():
         print(f"unreachable: {demo_id}: {n} frames with the palm off the wrist pose beyond tolerance")
+    for demo_id, v in summary["demos"].items():
+        if v["arm_table_frames"]:
+            print(f"arm on the table: {demo_id}: {v['arm_table_frames']} frames (no training starts there)")
     return 0

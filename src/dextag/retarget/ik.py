@@ -3,7 +3,10 @@
 Hand: minimise, per frame,
     sum_i |tip_i(q) - x_i|^2 + w_pinch sum_{i>1} g_i |(tip_1 - tip_i)(q) - (x_1 - x_i)|^2 + mu |q - q_ref|^2
 with g_i = 1 when the target thumb-finger distance is below `pinch_distance` (pinch-preserving), joint
-limits by clamping after each Gauss-Newton step. Arm: 6-D palm pose error, 7 joints, same scheme.
+limits by clamping after each Gauss-Newton step. Arm: 6-D palm pose error, 7 joints, same scheme, plus a
+one-sided table clearance: points of the forearm and wrist (joint origins and the midpoints between them)
+below `table_clearance` add `clearance_weight * (table_clearance - z)` to the residual. The redundant arm
+otherwise picks postures whose wrist dips under the table top while the palm writes just above it.
 All frames are solved in parallel; temporal smoothness comes from `q_ref` (see `retarget.reference`).
 """
 
@@ -64,6 +67,10 @@ class ArmIKConfig:
     rot_weight: float = 0.3  # m per rad: orientation error weight against position error
     reach_pos_tol: float = 0.01  # m: frames with a larger palm position error are "unreachable"
     reach_rot_tol: float = 0.1  # rad
+    table_clearance: float = 0.08  # m above the table top (z = 0) for the arm points below; 0 turns it off
+    clearance_weight: float = 3.0  # per m of clearance missing, against the palm position error (m)
+    clearance_points: tuple[tuple[int, int], ...] = ((3, 3), (4, 4), (5, 5), (3, 4), (4, 5))  # joint origins
+    # (i, i) and midpoints (i, j) of origins i, j (0-based: 3 = joint 4, the elbow; 4, 5 = the wrist joints)
 
 
 def rot_error(target: Tensor, current: Tensor) -> Tensor:
@@ -74,6 +81,23 @@ def rot_error(target: Tensor, current: Tensor) -> Tensor:
     c = 0.5 * (r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2] - 1)[..., None]
     ang = torch.atan2(s, c)
     return torch.where(s > 1e-9, v * ang / (2 * s).clamp_min(1e-12), 0.5 * v)
+
+
+def clearance_residual(origins: Tensor, axes: Tensor, points: tuple[tuple[int, int], ...], height: float,
+                       weight: float) -> tuple[Tensor, Tensor]:
+    """One-sided table clearance of arm points: residual (N,P) = weight * max(0, height - z) and its Jacobian
+    (N,P,7) wrt the joints. Point (i, j) is the midpoint of joint origins i and j; joint k moves origin i only
+    when k < i (a joint turns about its own origin), by axis_k x (origin_i - origin_k)."""
+    n = origins.shape[0]
+    jz = torch.cross(axes[:, None], origins[:, :, None] - origins[:, None], dim=-1)[..., 2]  # (N,7 points,7 joints)
+    jz = jz * torch.tril(torch.ones(7, 7, dtype=origins.dtype), diagonal=-1)
+    idx_a = torch.tensor([a for a, _ in points])
+    idx_b = torch.tensor([b for _, b in points])
+    z = 0.5 * (origins[:, idx_a, 2] + origins[:, idx_b, 2])
+    active = (z < height).to(origins.dtype)
+    res = weight * active * (height - z)
+    jac = -weight * active[..., None] * 0.5 * (jz[:, idx_a] + jz[:, idx_b])  # d res / d q
+    return res.reshape(n, -1), jac
 
 
 def solve_arm(chain: ArmChain, pos: Tensor, rot: Tensor, q_init: Tensor, q_ref: Tensor | None = None,
@@ -88,6 +112,11 @@ def solve_arm(chain: ArmChain, pos: Tensor, rot: Tensor, q_init: Tensor, q_ref: 
         jp = torch.cross(axes, p[:, None] - origins, dim=-1)  # (N,7,3)
         j = torch.cat([jp, axes], -1).transpose(1, 2) * w[:, None]  # (N,6,7)
         e = torch.cat([pos - p, rot_error(rot, r)], -1) * w
+        if cfg.table_clearance > 0:
+            # residual convention: e = target - value, so the clearance row enters as e = res, J = -d res/dq
+            res, jac = clearance_residual(origins, axes, cfg.clearance_points, cfg.table_clearance,
+                                          cfg.clearance_weight)
+            j, e = torch.cat([j, -jac], 1), torch.cat([e, res], 1)
         h = j.transpose(1, 2) @ j + (cfg.damping + cfg.reg) * eye
         g = j.transpose(1, 2) @ e[..., None] - cfg.reg * (q - q_ref)[..., None]
         step = torch.linalg.solve(h, g).squeeze(-1).clamp(-0.5, 0.5)

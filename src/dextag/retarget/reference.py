@@ -26,8 +26,9 @@ import numpy as np
 import torch
 
 from dextag.geometry import quat_apply, quat_conj, quat_to_mat
-from dextag.retarget.ik import ArmIKConfig, HandIKConfig, rot_error, solve_arm, solve_hand
+from dextag.retarget.ik import ArmIKConfig, HandIKConfig, clearance_residual, rot_error, solve_arm, solve_hand
 from dextag.retarget.kinematics import XARM_HOME, ArmChain, HandChain
+from dextag.retarget.table_check import ARM_TABLE_KEY, arm_table_contact
 
 Tensor = torch.Tensor
 F64 = torch.float64
@@ -226,6 +227,16 @@ def _unreachable(pe: Tensor, re: Tensor, cfg: ArmIKConfig) -> Tensor:
     return (pe > cfg.reach_pos_tol) | (re > cfg.reach_rot_tol)
 
 
+def _under_clearance(q: Tensor, arm: ArmChain, cfg: ArmIKConfig, tol: float = 0.01) -> Tensor:
+    """(N,) bool: an arm clearance point more than `tol` below `cfg.table_clearance` (a branch that dips there
+    counts those frames as bad when branches are compared)."""
+    if cfg.table_clearance <= 0:
+        return torch.zeros(q.shape[0], dtype=torch.bool)
+    _, _, origins, axes = arm.fk(q)
+    res, _ = clearance_residual(origins, axes, cfg.clearance_points, cfg.table_clearance, 1.0)
+    return res.amax(-1) > tol
+
+
 def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray], arm: ArmChain,
                        cfg: RetargetConfig) -> list[tuple[Tensor, Tensor, Tensor, Tensor]]:
     """Palm at the wrist pose for several demos at once: per demo q (T,7), pos err (T,), rot err (T,),
@@ -266,7 +277,8 @@ def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray]
     re = rot_error(rot[:, None].expand(-1, n_seed, -1, -1, -1).reshape(-1, 3, 3), rr).norm(dim=-1)
     re = re.reshape(n_demo, n_seed, t_max)
     valid = torch.arange(t_max)[None, :] < torch.tensor(lengths)[:, None]  # (B,T)
-    n_bad = (_unreachable(pe, re, cfg.arm_ik) & valid[:, None]).sum(-1).double()
+    n_bad = ((_unreachable(pe, re, cfg.arm_ik) | _under_clearance(qs.reshape(-1, 7), arm, cfg.arm_ik).reshape(pe.shape))
+             & valid[:, None]).sum(-1).double()
     travel = ((qs[:, :, 1:] - qs[:, :, :-1]).abs().sum(-1) * valid[:, None, 1:]).sum(-1)
     best = (n_bad + travel / (1.0 + travel.max())).argmin(1)  # fewest unreachable frames, then least travel
     out = []
@@ -331,11 +343,14 @@ def retarget_dataset(path_in, path_out, cfg: RetargetConfig = RetargetConfig(), 
         for demo, r in zip(group, retarget_demos(group, hand, arm, cfg)):
             demo.hand_qpos, demo.arm_qpos = r.hand_qpos, r.arm_qpos
             demo.extras.update(r.extras())
+            on_table = arm_table_contact(r.arm_qpos, r.hand_qpos)
+            demo.extras[ARM_TABLE_KEY] = on_table.astype(np.int8)
             demos.append(demo)
             summary["demos"][demo.demo_id] = {
                 "frames": int(len(r.arm_qpos)), "scale": round(r.scale, 4),
                 "tip_residual_mean_mm": round(float(r.tip_residual.mean() * 1000), 2),
                 "unreachable_frames": int(r.unreachable.sum()),
+                "arm_table_frames": int(on_table.sum()),
                 "palm_pos_error_max_mm": round(float(r.palm_pos_error.max() * 1000), 2)}
         if bar is not None:
             bar.update(len(group))
@@ -343,6 +358,7 @@ def retarget_dataset(path_in, path_out, cfg: RetargetConfig = RetargetConfig(), 
         bar.close()
     write_dataset(path_out, demos, background=ds.background, catalogue=ds.catalogue,
                   calibration={k: v for k, v in ds.calibration.items()})
-    summary["unreachable_frames"] = int(sum(d["unreachable_frames"] for d in summary["demos"].values()))
+    for key in ("unreachable_frames", "arm_table_frames"):
+        summary[key] = int(sum(d[key] for d in summary["demos"].values()))
     summary["tip_residual_mean_mm"] = round(float(np.mean([d["tip_residual_mean_mm"] for d in summary["demos"].values()])), 2)
     return summary
