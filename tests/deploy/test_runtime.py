@@ -9,7 +9,7 @@ from fakes import FakeClock, FakeCloud, FakeRobot, FakeWujiHand, FakeXArmAPI  # 
 
 from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7
 from dextag.deploy.loop import ControlLoop, LoopConfig
-from dextag.deploy.metrics import StageConfig, furthest_stage, format_stage_table, stage_table
+from dextag.deploy.metrics import StageConfig, furthest_stage, format_stage_table, stage_table, tracked_fraction
 from dextag.deploy.obs import StudentObsBuilder
 from dextag.deploy.robot import JOINT_NAMES, N_JOINTS, RobotState, SensorLost, check_state
 from dextag.deploy.safety import SafetyLimits, UnsafeCommand, clamp_command
@@ -217,6 +217,19 @@ def test_furthest_stage_hand_cases():
     assert furthest_stage(obj, tilted, ref, quat, 5, cfg) == 1
     sym = StageConfig(lift_height=0.03, pos_limit=0.05, place_tol=0.02, symmetry_axis=(1.0, 0.0, 0.0))
     assert furthest_stage(obj, tilted, ref, quat, 5, sym) == 3  # rotation about the pen axis is ignored
+
+
+def test_tracked_fraction_hand_cases():
+    T, quat = 10, np.tile([1.0, 0, 0, 0], (10, 1))
+    ref = _line(T, 0.01)
+    cfg = StageConfig(pos_limit=0.05)
+    assert tracked_fraction(ref, quat, ref, quat, cfg) == 1.0
+    off = ref.copy()
+    off[4:, 0] = 0.06  # misses from frame 4 on; a later return does not count
+    off[8:, 0] = 0.0
+    assert tracked_fraction(off, quat, ref, quat, cfg) == 0.4
+    assert tracked_fraction(ref[:5], quat[:5], ref, quat, cfg) == 0.5  # stopped after 5 of 10 frames
+    assert tracked_fraction(ref[:0], quat[:0], ref, quat, cfg) == 0.0
 
 
 def test_stage_table_best_of_3_and_per_attempt():

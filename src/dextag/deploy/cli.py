@@ -68,14 +68,16 @@ def main(argv: list[str]) -> int:
         results, table = run_sim(policy, target, cfg)
         for i, r in enumerate(results):
             reached = STAGES[r.stage - 1] if r.stage else "none"
-            print(f"attempt {i + 1}: furthest stage {reached} after {r.steps} steps"
+            print(f"attempt {i + 1}: furthest stage {reached} after {r.steps} steps, {100 * r.tracked:.1f} % of the"
+                  " trajectory tracked"
                   + (f" (stopped: {r.stopped})" if r.stopped else ""))
         print(format_stage_table(table))
         if args.out:
             from dextag.utils.atomic import write_text_atomic
 
             payload = {"target": target.demo_id, "table": table,
-                       "attempts": [{"stage": r.stage, "steps": r.steps, "stopped": r.stopped} for r in results]}
+                       "attempts": [{"stage": r.stage, "steps": r.steps, "stopped": r.stopped,
+                                     "tracked": round(r.tracked, 4)} for r in results]}
             write_text_atomic(args.out, json.dumps(payload, indent=2) + "\n")
         return 0
     from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7

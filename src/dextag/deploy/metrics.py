@@ -61,6 +61,18 @@ def furthest_stage(obj_pos, obj_quat, ref_pos, ref_quat, functional_start: int, 
     return 3
 
 
+def tracked_fraction(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = StageConfig()) -> float:
+    """Share of the reference's frames tracked within the limits before the first frame that is not (a graded
+    view of one attempt between the stages: 1.0 is the whole reference; frames after a stop count as failed)."""
+    n = min(len(obj_pos), len(ref_pos))
+    if n == 0:
+        return 0.0
+    ok = tracking_ok(np.asarray(obj_pos)[:n], np.asarray(obj_quat)[:n], np.asarray(ref_pos)[:n],
+                     np.asarray(ref_quat)[:n], cfg)
+    first_bad = int(np.argmin(ok)) if not ok.all() else n
+    return first_bad / len(ref_pos)
+
+
 def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:
     """Rates from `{reference: [stage of attempt 1, 2, …]}` (in the order run).
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
-from dextag.deploy.metrics import StageConfig, furthest_stage, stage_table
+from dextag.deploy.metrics import StageConfig, furthest_stage, stage_table, tracked_fraction
 from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
 from dextag.deploy.robot import PointCloud
 from dextag.deploy.safety import SafetyLimits
@@ -62,6 +62,7 @@ class AttemptResult:
     stage: int
     steps: int
     stopped: str | None
+    tracked: float  # share of the reference tracked within the limits before the first miss
     object_pos: np.ndarray
     object_quat: np.ndarray
 
@@ -130,7 +131,8 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         pos = np.array([p for p, _ in poses])
         quat = np.array([q for _, q in poses])
         stage = furthest_stage(pos, quat, target.pos, target.quat, target.functional_start, stage_cfg)
-        results.append(AttemptResult(stage, report.steps, report.stopped, pos, quat))
+        tracked = tracked_fraction(pos, quat, target.pos, target.quat, stage_cfg)
+        results.append(AttemptResult(stage, report.steps, report.stopped, tracked, pos, quat))
         if renderer is not None:
             renderer.close()
             _write_video(cfg.video, frames, fps=50.0 / cfg.video_every)
