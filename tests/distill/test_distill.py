@@ -183,3 +183,23 @@ def test_action_loss_weights_count_radians_over_the_joint_scale():
     torch.testing.assert_close(action_loss_weights(half, None), torch.ones(27))
     with pytest.raises(DextagError, match="joint_loss_scales"):
         DistillConfig(joint_loss_scales=(0.0, 0.5)).check()
+
+
+def test_init_from_starts_with_another_runs_student(tmp_path):
+    first = tmp_path / "first"
+    cfg = DistillConfig(iterations=2, steps_per_iter=4, updates_per_iter=3, batch_size=32, model=SMALL)
+    distill(cfg, first, progress=False, env=ToyStudentEnv(), teacher=teacher)
+    # a near-zero learning rate: the second run's weights stay the first's (normalisers keep updating)
+    carried = DistillConfig(iterations=1, steps_per_iter=4, updates_per_iter=1, batch_size=32, model=SMALL,
+                            learning_rate=1e-12, init_from=str(first))
+    distill(carried, tmp_path / "second", progress=False, env=ToyStudentEnv(), teacher=teacher)
+    a, _ = load_student(first)
+    b, _ = load_student(tmp_path / "second")
+    weights = [k for k in a.state_dict() if k.endswith("weight")]
+    assert weights and all(torch.allclose(a.state_dict()[k], b.state_dict()[k], atol=1e-6) for k in weights)
+    other = DistillConfig(iterations=1, steps_per_iter=4, model=StudentModelConfig(hidden=(32,), future_latent=16,
+                          point_hidden=(8,), point_latent=16), init_from=str(first))
+    with pytest.raises(DextagError, match="same architecture"):
+        distill(other, tmp_path / "third", progress=False, env=ToyStudentEnv(), teacher=teacher)
+    with pytest.raises(DextagError, match="distill:init_from"):
+        DistillConfig(init_from=str(tmp_path / "missing")).check()

@@ -34,6 +34,7 @@ class Args:
     augment_scale: float | None = None  # SE(2) + scale augmentation of the rollouts (default: the teacher's)
     frame0_fraction: float | None = None  # share of episodes started at frame 0 (default: the teacher's)
     joint_loss_scales: tuple[float, float] | None = None  # rad (arm, hand): the fit weighs errors by 1/scale^2
+    init_from: str | None = None  # a distill run whose student starts this one (same architecture)
     # student size and camera (the fit cost is mostly the PointNet: points x per-point widths)
     n_points: int | None = None  # points per cloud (camera.n_points)
     camera_size: tuple[int, int] | None = None  # ray-cast image width, height
@@ -50,7 +51,7 @@ def _overrides(args: Args) -> dict:
     `camera` and `model` as dicts of their fields."""
     top = ("iterations", "num_envs", "steps_per_iter", "updates_per_iter", "batch_size", "learning_rate",
            "learning_rate_final", "buffer_size", "joint_loss_scales", "frame0_fraction",
-           "augment_scale")
+           "augment_scale", "init_from")
     out = {k: getattr(args, k) for k in top if getattr(args, k) is not None}
     camera = {"n_points": args.n_points}
     if args.camera_size is not None:

@@ -253,6 +253,9 @@ class DistillConfig:
     # actions). Normalised over the ctrlrange, an xArm joint (+-6.28 rad) counts 40x less than a finger joint
     # (+-1 rad) for the same error in radians, yet moves the hand ~5x more per radian (0.5 m vs 0.1 m lever).
     joint_loss_scales: tuple[float, float] | None = (0.1, 0.5)  # rad: (arm, hand), the residual teacher's scales
+    # a distill run (or student checkpoint) whose student weights, normalisers included, start this one (fresh
+    # optimiser, beta schedule and buffer): e.g. a pickup student carried on to the whole task
+    init_from: str | None = None
     save_every_it: int = 5
     camera: WristCameraConfig = field(default_factory=WristCameraConfig)
     model: StudentModelConfig = field(default_factory=StudentModelConfig)
@@ -288,6 +291,9 @@ class DistillConfig:
             v = getattr(self, name)
             if v is not None and not v > 0:
                 raise DextagError(f"distill:{name}: expected > 0, found {v}")
+        if self.init_from is not None and not Path(self.init_from).exists():
+            raise DextagError(f"distill:init_from: expected a distill run or student checkpoint, found nothing at "
+                              f"{self.init_from}")
 
 
 def action_loss_weights(half_range: torch.Tensor, joint_scales: tuple[float, float] | None) -> torch.Tensor:
@@ -585,6 +591,12 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
             if getattr(teacher_cfg, "action_mode", "absolute") == "residual":
                 teacher = ResidualTeacher(teacher, env)
     d = Distiller(env, teacher, copy.deepcopy(cfg), run)
+    if cfg.init_from and not resume:
+        try:
+            d.student.load_state_dict(load_student_checkpoint(Path(cfg.init_from))["student_state_dict"])
+        except RuntimeError as err:  # a different architecture or observation size
+            first = str(err).strip().splitlines()[0]
+            raise DextagError(f"{cfg.init_from}: expected a student of the same architecture ({first})") from None
     if resume:
         d.restore(run)
         if (run / PROGRESS_FILE).exists():  # keep only rows up to the restored iteration
