@@ -104,6 +104,24 @@ def test_pen_writing_pose_tilts_the_tip_forward():
     assert axis_world[0] > 0 and abs(axis_world[1]) < 1e-9
 
 
+def test_pen_reorientation_turns_about_the_centre_without_twist():
+    # resting along +y, writing with the tip down and forward along +x, 30 deg from vertical: the pen axis
+    # turns by acos((0, 1, 0) . (sin 30, 0, -cos 30)) = 90 deg, and the whole rotation is that swing (no twist)
+    geom = PenGeometry(pen_axis=(1.0, 0.0, 0.0))
+    cfg = PenWritingConfig(text="I", start_yaw=np.pi / 2, yaw=0.0, tilt_deg=30.0)
+    tr = plan_pen_writing(cfg, geom)
+    i = np.flatnonzero(tr.pen_down)[0]
+    w, v = tr.object_quat[i, 0], tr.object_quat[i, 1:]
+    q_rest = tr.object_quat[0]
+    rel = np.degrees(2 * np.arccos(np.clip(abs(np.dot(tr.object_quat[i], q_rest)), 0, 1)))
+    assert rel == pytest.approx(90.0, abs=1e-4), (w, v)
+    axis_world = rotate_np(tr.object_quat[i], np.array([1.0, 0, 0]))
+    np.testing.assert_allclose(axis_world, [0.5, 0.0, -np.cos(np.radians(30))], atol=1e-9)
+    # the centre (object origin) does not rise above the pickup height while the pen turns
+    reorient = tr.phase == tr.PHASES.index("reorient")
+    assert tr.object_pos[reorient, 2].max() <= geom.radius + cfg.pickup_height + 1e-9
+
+
 def test_bad_pen_config_is_a_one_line_error():
     with pytest.raises(DextagError, match="letter_height"):
         PenWritingConfig(letter_height=0)

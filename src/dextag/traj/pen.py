@@ -1,9 +1,9 @@
 """Marker-pen writing: text → an object-pose trajectory with the pen tip on the table plane.
 
 The trajectory has the phases of a collected demonstration, so the student sees a familiar task:
-the pen lies on the table (`approach`), is lifted (`pickup`), turned tip-down above the first stroke
-(`reorient`), writes every stroke with its tip at z = 0 and lifts `lift_height` between strokes
-(`functional`), is laid back where it started (`place`) and left there (`release`).
+the pen lies on the table (`approach`), is lifted (`pickup`), turned tip-down about its centre (which
+keeps the pickup height) above the first stroke, then lowered to it (`reorient`), writes every stroke with
+its tip at z = 0 and lifts `lift_height` between strokes (`functional`), is laid back where it started (`place`) and left there (`release`).
 
 Pen geometry: the tip is the point `tip_offset · pen_axis` of the object frame (pen_axis is a unit
 vector in the object frame, pointing to the writing end); the pen rests on the table with its axis
@@ -68,11 +68,17 @@ def text_tip_path(cfg: PenWritingConfig) -> list[np.ndarray]:
 
 
 def writing_quat(geom: PenGeometry, cfg: PenWritingConfig) -> np.ndarray:
-    """Object orientation while writing: pen_axis points down, tilted by tilt_deg (top leans back)."""
+    """Object orientation while writing: pen_axis points down, tilted by tilt_deg (top leans back), reached
+    from the resting pen by the smallest rotation: no twist about the pen's own axis, which a hand holding the
+    pen would have to make and the tracking limits ignore (measured: a 99 deg turn with the twist vs 80 deg
+    without, for a pen lying across the reach; the demonstrations make the 80 deg one)."""
     down = quat_from_to(geom.pen_axis, (0.0, 0.0, -1.0))
     baseline = np.array([np.cos(cfg.yaw), np.sin(cfg.yaw), 0.0])
     side = np.cross(baseline, (0.0, 0.0, 1.0))  # tilting about this axis swings the tip forward
-    return quat_mul_np(axis_angle_quat(side * np.radians(cfg.tilt_deg)), down)
+    tilted = quat_mul_np(axis_angle_quat(side * np.radians(cfg.tilt_deg)), down)
+    q_rest = rest_quat(geom, cfg.start_yaw)
+    axis = np.asarray(geom.pen_axis, np.float64)
+    return quat_mul_np(quat_from_to(rotate_np(q_rest, axis), rotate_np(tilted, axis)), q_rest)
 
 
 def rest_quat(geom: PenGeometry, yaw: float) -> np.ndarray:
@@ -103,8 +109,11 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
     strokes = text_tip_path(cfg)
     up = np.array([0.0, 0.0, cfg.lift_height])
     lifted = rest_pos + [0, 0, cfg.pickup_height]
-    segs.append(transfer(lifted, at(strokes[0][0] + [0, 0, cfg.pickup_height], q_write), "reorient"))
-    segs.append(Segment(at(strokes[0][0] + up, q_write), q_write, cfg.transfer_time / 2, "reorient"))
+    # the pen turns about its centre, where the fingers hold it (as in the demonstrations), not about its tip:
+    # the centre keeps the pickup height over the first stroke, then the pen comes down to it
+    write_start = at(strokes[0][0] + up, q_write)
+    segs.append(transfer(lifted, np.array([*write_start[:2], max(write_start[2], lifted[2])]), "reorient"))
+    segs.append(Segment(write_start, q_write, cfg.transfer_time / 2, "reorient"))
     prev = strokes[0][0] + up
     for k, stroke in enumerate(strokes):
         start = stroke[0] + up
