@@ -57,6 +57,7 @@ ax.set_title("tip path: planned vs written")
 t = np.arange(n) / 50.0
 az.plot(t, planned[:, 2] * 1000, label="planned tip height")
 az.plot(t, written[:, 2] * 1000, label="written tip height")
+az.set_ylim(-10, 1000 * planned[:, 2].max() + 20)  # a pen knocked off the table falls out of the picture
 az.set_xlabel("t (s)")
 az.set_ylabel("tip z (mm)")
 az.legend(fontsize=8)
