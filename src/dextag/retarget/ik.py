@@ -88,7 +88,6 @@ def clearance_residual(origins: Tensor, axes: Tensor, points: tuple[tuple[int, i
     """One-sided table clearance of arm points: residual (N,P) = weight * max(0, height - z) and its Jacobian
     (N,P,7) wrt the joints. Point (i, j) is the midpoint of joint origins i and j; joint k moves origin i only
     when k < i (a joint turns about its own origin), by axis_k x (origin_i - origin_k)."""
-    n = origins.shape[0]
     jz = torch.cross(axes[:, None], origins[:, :, None] - origins[:, None], dim=-1)[..., 2]  # (N,7 points,7 joints)
     jz = jz * torch.tril(torch.ones(7, 7, dtype=origins.dtype), diagonal=-1)
     idx_a = torch.tensor([a for a, _ in points])
@@ -97,7 +96,7 @@ def clearance_residual(origins: Tensor, axes: Tensor, points: tuple[tuple[int, i
     active = (z < height).to(origins.dtype)
     res = weight * active * (height - z)
     jac = -weight * active[..., None] * 0.5 * (jz[:, idx_a] + jz[:, idx_b])  # d res / d q
-    return res.reshape(n, -1), jac
+    return res, jac
 
 
 def solve_arm(chain: ArmChain, pos: Tensor, rot: Tensor, q_init: Tensor, q_ref: Tensor | None = None,

@@ -227,12 +227,11 @@ def _unreachable(pe: Tensor, re: Tensor, cfg: ArmIKConfig) -> Tensor:
     return (pe > cfg.reach_pos_tol) | (re > cfg.reach_rot_tol)
 
 
-def _under_clearance(q: Tensor, arm: ArmChain, cfg: ArmIKConfig, tol: float = 0.01) -> Tensor:
-    """(N,) bool: an arm clearance point more than `tol` below `cfg.table_clearance` (a branch that dips there
-    counts those frames as bad when branches are compared)."""
+def _under_clearance(origins: Tensor, axes: Tensor, cfg: ArmIKConfig, tol: float = 0.01) -> Tensor:
+    """(N,) bool from FK joint origins/axes (N,7,3): an arm clearance point more than `tol` below
+    `cfg.table_clearance` (a branch that dips there counts those frames as bad when branches are compared)."""
     if cfg.table_clearance <= 0:
-        return torch.zeros(q.shape[0], dtype=torch.bool)
-    _, _, origins, axes = arm.fk(q)
+        return torch.zeros(origins.shape[0], dtype=torch.bool)
     res, _ = clearance_residual(origins, axes, cfg.clearance_points, cfg.table_clearance, 1.0)
     return res.amax(-1) > tol
 
@@ -272,13 +271,13 @@ def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray]
         q = q + (q_new - q).clamp(-cfg.max_joint_jump, cfg.max_joint_jump)  # continuous even where unreachable
         qs[:, t] = q
     qs = qs.reshape(n_demo, n_seed, t_max, 7)
-    pp, rr, _, _ = arm.fk(qs.reshape(-1, 7))
+    pp, rr, origins, axes = arm.fk(qs.reshape(-1, 7))
     pe = (pp.reshape(n_demo, n_seed, t_max, 3) - pos[:, None]).norm(dim=-1)
     re = rot_error(rot[:, None].expand(-1, n_seed, -1, -1, -1).reshape(-1, 3, 3), rr).norm(dim=-1)
     re = re.reshape(n_demo, n_seed, t_max)
     valid = torch.arange(t_max)[None, :] < torch.tensor(lengths)[:, None]  # (B,T)
-    n_bad = ((_unreachable(pe, re, cfg.arm_ik) | _under_clearance(qs.reshape(-1, 7), arm, cfg.arm_ik).reshape(pe.shape))
-             & valid[:, None]).sum(-1).double()
+    dips = _under_clearance(origins, axes, cfg.arm_ik).reshape(pe.shape)
+    n_bad = ((_unreachable(pe, re, cfg.arm_ik) | dips) & valid[:, None]).sum(-1).double()
     travel = ((qs[:, :, 1:] - qs[:, :, :-1]).abs().sum(-1) * valid[:, None, 1:]).sum(-1)
     best = (n_bad + travel / (1.0 + travel.max())).argmin(1)  # fewest unreachable frames, then least travel
     out = []

@@ -3,7 +3,8 @@
 The trajectory has the phases of a collected demonstration, so the student sees a familiar task:
 the pen lies on the table (`approach`), is lifted (`pickup`), turned tip-down about its centre (which
 keeps the pickup height) above the first stroke, then lowered to it (`reorient`), writes every stroke with
-its tip at z = 0 and lifts `lift_height` between strokes (`functional`), is laid back where it started (`place`) and left there (`release`).
+its tip at z = 0 and lifts `lift_height` between strokes (`functional`), is laid back where it started
+(`place`) and left there (`release`).
 
 Pen geometry: the tip is the point `tip_offset · pen_axis` of the object frame (pen_axis is a unit
 vector in the object frame, pointing to the writing end); the pen rests on the table with its axis
