@@ -201,5 +201,6 @@ def test_init_from_starts_with_another_runs_student(tmp_path):
                           point_hidden=(8,), point_latent=16), init_from=str(first))
     with pytest.raises(DextagError, match="same architecture"):
         distill(other, tmp_path / "third", progress=False, env=ToyStudentEnv(), teacher=teacher)
+    assert not (tmp_path / "third").exists()  # nothing half-made: the same --out can be used again
     with pytest.raises(DextagError, match="distill:init_from"):
         DistillConfig(init_from=str(tmp_path / "missing")).check()

@@ -2,7 +2,8 @@
 
 Fills `hand_qpos (T,20)` and `arm_qpos (T,7)` and stores residuals in the demo extras
 (`retarget_tip_residual (T,5)` m, `arm_palm_pos_error (T,)` m, `arm_palm_rot_error (T,)` rad,
-`arm_unreachable (T,)`, `arm_table_contact (T,)`: an arm link in the table). Prints a JSON summary and lists demos with unreachable frames.
+`arm_unreachable (T,)`, `arm_table_contact (T,)`: an arm link in the table). Prints a JSON summary and lists
+demos with unreachable or arm-on-the-table frames.
 """
 
 from __future__ import annotations

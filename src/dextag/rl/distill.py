@@ -595,6 +595,9 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
         try:
             d.student.load_state_dict(load_student_checkpoint(Path(cfg.init_from))["student_state_dict"])
         except RuntimeError as err:  # a different architecture or observation size
+            (run / CONFIG_FILE).unlink(missing_ok=True)  # leave no half-made run behind
+            if not any(run.iterdir()):
+                run.rmdir()
             first = str(err).strip().splitlines()[0]
             raise DextagError(f"{cfg.init_from}: expected a student of the same architecture ({first})") from None
     if resume:
