@@ -232,3 +232,36 @@ def test_pickup_grasp_on_the_table_keeps_the_pads_above_it():
             assert float(pad_z.min()) < hand.pad_radius  # the table-free grasp puts a pad centre under the table
         else:
             assert float(pad_z.min()) >= hand.pad_radius - 0.0005 and g.penetration <= 0.003
+
+
+def test_word_tip_path_writes_the_font_letters():
+    """`write_letters`: the pen-down tip path of a synthetic writing demo is the stroke font's word, scaled and
+    placed (every pen-down point lies on a glyph stroke, and the strokes are drawn end to end)."""
+    import torch
+
+    from dextag.assets.objects import get_object
+    from dextag.synth.human_hand import HumanHand, HumanHandParams
+    from dextag.synth.object_geom import ObjectGeom
+    from dextag.synth.script import DemoScripter
+    from dextag.traj.font import layout_text
+
+    torch.set_num_threads(1)
+    obj = ObjectGeom.from_spec("pen", get_object("pen"))
+    s = DemoScripter(HumanHand.build(HumanHandParams()), obj, 50.0, np.random.default_rng(3), write_letters=3)
+    direction = 0.3
+    tip = s._word_tip_path(torch.tensor([-0.1, 0.0, 0.12], dtype=torch.float64), direction)
+    down = tip[:, 2] < 1e-9
+    assert 0.3 < down.mean() < 0.9 and tip[:, 2].max() == pytest.approx(0.015)  # PenWritingConfig.lift_height
+    # back into the glyph box: the first pen-down point is the first stroke's start
+    strokes, _ = layout_text("".join(np.random.default_rng(3).choice(list("ABCDEFGHIJKLMNOPQRSTUVWXYZ"), 3)))
+    c, s_ = np.cos(direction), np.sin(direction)
+    first = tip[np.argmax(down), :2]
+    local = (tip[down, :2] - first) @ np.array([[c, -s_], [s_, c]])  # rotate by -direction
+    seg = np.concatenate([np.stack([a[:-1], a[1:]], 1) for a in strokes]) - strokes[0][0]
+    height = np.linalg.norm(local, axis=1).max() / np.linalg.norm(np.concatenate(strokes) - strokes[0][0], axis=1).max()
+    assert 0.03 <= height <= 0.04  # the drawn letter height
+    p = local[:, None] / height
+    a, b = seg[None, :, 0], seg[None, :, 1]
+    u = np.clip(((p - a) * (b - a)).sum(-1) / np.maximum(((b - a) ** 2).sum(-1), 1e-12), 0, 1)
+    dist = np.linalg.norm(p - (a + u[..., None] * (b - a)), axis=-1).min(1)
+    assert dist.max() < 1e-6

@@ -39,6 +39,8 @@ class SynthArgs:
     """record the plan as simulated in MuJoCo (the object free); --no-physics: the kinematic plan itself"""
     max_attempts: int = SynthConfig.max_attempts
     """plans drawn per demo until one keeps the simulated object within the paper limits of the plan"""
+    write_letters: int = SynthConfig.write_letters
+    """pen demos write a word of this many random capitals with the `dextag traj pen` font (0: 2-4 random strokes)"""
     workers: int = 1
     """processes drawing demos in parallel (the files do not depend on it)"""
 
@@ -53,9 +55,12 @@ def main(argv: list[str]) -> int:
         raise DextagError(f"--demonstrators: expected >= 1, found {args.demonstrators}")
     if args.max_attempts < 1:
         raise DextagError(f"--max-attempts: expected >= 1, found {args.max_attempts}")
+    if args.write_letters < 0 or (args.write_letters and args.object != "pen"):
+        raise DextagError(f"--write-letters: expected 0, or a positive count for --object pen, found {args.write_letters}"
+                          f" for {args.object}")
     raw = args.raw_dir or args.out.with_suffix(".raw")
     cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format, physics=args.physics,
-                      max_attempts=args.max_attempts)
+                      max_attempts=args.max_attempts, write_letters=args.write_letters)
     summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg, workers=args.workers)
     resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                 "config": dataclasses.asdict(cfg), "summary": summary}

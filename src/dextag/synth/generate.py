@@ -75,6 +75,8 @@ class SynthConfig:
     min_lift: float = 0.02  # m: the simulated object must clear the table by this much (every plan picks it up)
     require_replay: bool = True  # the recorded demo must also pass the consistency replay (`replay.replay`)
     sim: ReplayConfig = field(default_factory=ReplayConfig)  # the physics (same as the consistency replay)
+    write_letters: int = 0  # > 0: pen demos write a word of this many random capitals (`dextag traj`'s font);
+    # 0: 2-4 random strokes
 
 
 def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -236,7 +238,7 @@ def draw_demo(seed: int, k: int, hands: list[HumanHand], geoms: list[HandGeometr
     for attempt in range(attempts):
         rng = plan_rng(seed, k, attempt)
         who = int(rng.integers(cfg.demonstrators))
-        motion = DemoScripter(hands[who], obj, cfg.fps, rng).build()
+        motion = DemoScripter(hands[who], obj, cfg.fps, rng, cfg.write_letters).build()
         share, why = 1.0, None
         if cfg.physics:
             last = attempt == attempts - 1  # the last plan is kept even if it fails: simulate all of it

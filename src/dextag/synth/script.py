@@ -135,8 +135,9 @@ def _interp_on_handle(obj: ObjectGeom, p1: Tensor, p2: Tensor, u: np.ndarray) ->
 class DemoScripter:
     """Builds a `TrueMotion` for one demo of `obj` with `hand`; all randomness from `rng`."""
 
-    def __init__(self, hand: HumanHand, obj: ObjectGeom, fps: float, rng: np.random.Generator):
+    def __init__(self, hand: HumanHand, obj: ObjectGeom, fps: float, rng: np.random.Generator, write_letters: int = 0):
         self.hand, self.obj, self.fps, self.rng = hand, obj, fps, rng
+        self.write_letters = write_letters  # > 0: a writing demo writes a word of this many random letters
         self.geom = HandGeometry.of(hand)
         self.plan = PLANS[obj.name]
         self.samples = obj.cached_samples()
@@ -365,6 +366,52 @@ class DemoScripter:
                 best, best_score = cand, score
         return best
 
+    def _stroke_tip_path(self, n: int, w_pos0: Tensor, motion: str) -> np.ndarray:
+        """(n,3) tip path of 2-4 random straight-ish strokes near the wrist (z: tip height above the table)."""
+        rng = self.rng
+        n_strokes = int(rng.integers(2, 5))
+        centre = np.array([w_pos0[0] + rng.uniform(0.0, 0.06), w_pos0[1] + rng.uniform(-0.05, 0.05)])
+        tip_xy = np.zeros((n, 2))
+        tip_z = np.zeros(n)
+        bounds = np.linspace(0, n, n_strokes + 1).astype(int)
+        cursor = centre.copy()
+        for s in range(n_strokes):
+            a, b = bounds[s], bounds[s + 1]
+            m = b - a
+            uu = np.linspace(0, 1, m)
+            ang = rng.uniform(-np.pi, np.pi)
+            length = rng.uniform(0.02, 0.05)
+            curve = rng.uniform(-0.01, 0.01)
+            d = np.array([np.cos(ang), np.sin(ang)])
+            nrm = np.array([-d[1], d[0]])
+            stroke = cursor + np.outer(min_jerk(uu), d * length) + np.outer(np.sin(np.pi * uu), nrm * curve)
+            tip_xy[a:b] = stroke
+            lift = 0.015 * (np.clip(1 - uu / 0.15, 0, 1) + np.clip((uu - 0.85) / 0.15, 0, 1))
+            tip_z[a:b] = lift if motion == "write" else 0.02 + 0.02 * np.sin(np.pi * uu)
+            cursor = stroke[-1] + rng.normal(0, 0.01, 2)
+        tip_z[:3] = np.maximum(tip_z[:3], 0.015)
+        return np.concatenate([tip_xy, tip_z[:, None]], 1)
+
+    def _word_tip_path(self, w_pos0: Tensor, direction: float) -> np.ndarray:
+        """(T,3) tip path writing `write_letters` random capitals with `dextag traj`'s stroke font, baseline along
+        world yaw `direction` (where the tip points), starting near the wrist; the timing of `dextag traj pen`
+        (straight at a constant speed along a stroke, lifted 15 mm between strokes)."""
+        from dextag.traj.path import sample_segments
+        from dextag.traj.pen import PenWritingConfig, text_tip_path, writing_segments
+
+        rng = self.rng
+        letters = "".join(rng.choice(list("ABCDEFGHIJKLMNOPQRSTUVWXYZ"), self.write_letters))
+        origin = (float(w_pos0[0]) + rng.uniform(-0.02, 0.02), float(w_pos0[1]) + rng.uniform(-0.04, 0.02))
+        cfg = PenWritingConfig(text=letters, origin=origin, letter_height=rng.uniform(0.03, 0.04), yaw=direction,
+                               write_speed=rng.uniform(0.04, 0.06), travel_speed=rng.uniform(0.07, 0.09),
+                               fps=self.fps)
+        strokes = text_tip_path(cfg)
+        start = strokes[0][0] + np.array([0.0, 0.0, cfg.lift_height])
+        track = sample_segments(start, np.array([1.0, 0, 0, 0]), writing_segments(strokes, cfg, lambda p: p,
+                                                                                    np.array([1.0, 0, 0, 0])),
+                                self.fps, "pen_writing")
+        return track.object_pos
+
     def _functional(self, g: Grasp, n: int, w_pos0: Tensor):
         """Wrist and object poses (n frames) of the functional motion with grasp g."""
         rng, obj = self.rng, self.obj
@@ -385,30 +432,12 @@ class DemoScripter:
                     best, best_score = r, score
             o_rot = best
             tip_local = obj.handle_center + obj.handle_half * obj.handle_axis
-            n_strokes = int(rng.integers(2, 5))
-            centre = np.array([w_pos0[0] + rng.uniform(0.0, 0.06), w_pos0[1] + rng.uniform(-0.05, 0.05)])
-            tip_xy = np.zeros((n, 2))
-            tip_z = np.zeros(n)
-            bounds = np.linspace(0, n, n_strokes + 1).astype(int)
-            cursor = centre.copy()
-            for s in range(n_strokes):
-                a, b = bounds[s], bounds[s + 1]
-                m = b - a
-                uu = np.linspace(0, 1, m)
-                ang = rng.uniform(-np.pi, np.pi)
-                length = rng.uniform(0.02, 0.05)
-                curve = rng.uniform(-0.01, 0.01)
-                d = np.array([np.cos(ang), np.sin(ang)])
-                nrm = np.array([-d[1], d[0]])
-                start = cursor
-                stroke = start + np.outer(min_jerk(uu), d * length) + np.outer(np.sin(np.pi * uu), nrm * curve)
-                tip_xy[a:b] = stroke
-                lift = 0.015 * (np.clip(1 - uu / 0.15, 0, 1) + np.clip((uu - 0.85) / 0.15, 0, 1))
-                tip_z[a:b] = lift if motion == "write" else 0.02 + 0.02 * np.sin(np.pi * uu)
-                cursor = stroke[-1] + rng.normal(0, 0.01, 2)
-            tip_z[:3] = np.maximum(tip_z[:3], 0.015)
-            rim = obj.handle_radius * float(np.cos(el))  # lowest rim point below the axis end
-            tip = np.concatenate([tip_xy, (tip_z + rim + 0.0005)[:, None]], 1)
+            rim = np.array([0.0, 0.0, obj.handle_radius * float(np.cos(el)) + 0.0005])  # lowest rim point, axis end
+            if motion == "write" and self.write_letters > 0:
+                tip = self._word_tip_path(w_pos0, psi) + rim
+                n = len(tip)
+            else:
+                tip = self._stroke_tip_path(n, w_pos0, motion) + rim
             o_rot_t = np.tile(o_rot.numpy(), (n, 1, 1))
             op = tip - np.einsum("tij,j->ti", o_rot_t, tip_local.numpy())
             wr = o_rot_t @ g.obj_rot.numpy().T

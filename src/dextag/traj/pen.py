@@ -92,6 +92,29 @@ def object_pos_from_tip(tip: np.ndarray, quat: np.ndarray, geom: PenGeometry) ->
     return tip - rotate_np(quat, np.asarray(geom.pen_axis, np.float64) * geom.tip_offset)
 
 
+def writing_segments(strokes: list[np.ndarray], cfg: PenWritingConfig, pose, quat: np.ndarray) -> list[Segment]:
+    """The `functional` segments that write `strokes` (list of (S,3) tip paths on the table), starting with the
+    tip `cfg.lift_height` above the first stroke: down, along each stroke at `write_speed` (pen down), up, and
+    over to the next stroke at `travel_speed`. `pose(tip (3,))` -> the object position for that tip position
+    (the identity for a tip-only path); `quat` the fixed writing orientation."""
+    up = np.array([0.0, 0.0, cfg.lift_height])
+    t_lift = cfg.lift_height / (cfg.travel_speed / 2)
+    segs: list[Segment] = []
+    prev = strokes[0][0] + up
+    for k, stroke in enumerate(strokes):
+        start = stroke[0] + up
+        if k > 0:
+            dist = np.linalg.norm(start - prev)
+            segs.append(Segment(pose(start), quat, max(dist / cfg.travel_speed, 0.2), "functional"))
+        segs.append(Segment(pose(stroke[0]), quat, t_lift, "functional"))
+        for a, b in zip(stroke[:-1], stroke[1:]):
+            segs.append(Segment(pose(b), quat, np.linalg.norm(b - a) / cfg.write_speed, "functional", "linear",
+                                pen_down=True))
+        segs.append(Segment(pose(stroke[-1] + up), quat, t_lift, "functional"))
+        prev = stroke[-1] + up
+    return segs
+
+
 def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -> ObjectTrajectory:
     """The whole writing trajectory sampled at cfg.fps. `pen_down` marks frames with the tip on the table."""
     q_rest = rest_quat(geom, cfg.start_yaw)
@@ -115,19 +138,8 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
     write_start = at(strokes[0][0] + up, q_write)
     segs.append(transfer(lifted, np.array([*write_start[:2], max(write_start[2], lifted[2])]), "reorient"))
     segs.append(Segment(write_start, q_write, cfg.transfer_time / 2, "reorient"))
-    prev = strokes[0][0] + up
-    for k, stroke in enumerate(strokes):
-        start = stroke[0] + up
-        if k > 0:
-            dist = np.linalg.norm(start - prev)
-            segs.append(Segment(at(start, q_write), q_write, max(dist / cfg.travel_speed, 0.2), "functional"))
-        t_lift = cfg.lift_height / (cfg.travel_speed / 2)
-        segs.append(Segment(at(stroke[0], q_write), q_write, t_lift, "functional", pen_down=False))
-        for a, b in zip(stroke[:-1], stroke[1:]):
-            dur = np.linalg.norm(b - a) / cfg.write_speed
-            segs.append(Segment(at(b, q_write), q_write, dur, "functional", "linear", pen_down=True))
-        segs.append(Segment(at(stroke[-1] + up, q_write), q_write, t_lift, "functional"))
-        prev = stroke[-1] + up
+    segs += writing_segments(strokes, cfg, lambda tip: at(tip, q_write), q_write)
+    prev = strokes[-1][-1] + up
     raised = at(prev + [0, 0, cfg.pickup_height - cfg.lift_height], q_write)
     segs.append(Segment(raised, q_write, cfg.transfer_time / 2, "place"))
     segs.append(transfer(raised, lifted, "place"))
