@@ -174,3 +174,33 @@ def test_pen_geometry_from_the_catalogue_pen():
     h = hammer_geometry(get_object("hammer"))  # head box at +x 0.125 m -> the handle points to -x
     np.testing.assert_allclose(h.handle_axis, [-1, 0, 0])
     np.testing.assert_allclose(h.grip_offset, [-0.06, 0, 0])
+
+
+def test_placed_like_recovers_the_placement_of_a_planned_demo(tmp_path, capsys):
+    """`--like`: a plan placed like a demo gets that demo's pen rest pose, lift, tilt, tip direction and first
+    pen-down point; here the demo is itself a plan, so the fields come back (timings to the 2 mm lift threshold)."""
+    from dextag.cli import main
+    from dextag.traj.io import to_demo
+    from dextag.traj.pen import placed_like
+
+    geom = PenGeometry(pen_axis=(1.0, 0.0, 0.0), tip_offset=0.07, radius=0.007)
+    src = PenWritingConfig(text="HELLO", origin=(-0.15, 0.02), yaw=0.3, tilt_deg=25.0, start_xy=(0.02, -0.03),
+                           start_yaw=1.4, pickup_height=0.12, hold_time=1.5, transfer_time=0.8)
+    demo = to_demo(plan_pen_writing(src, geom), "src", "pen")
+    got = placed_like(PenWritingConfig(), geom, demo.object_pos, demo.object_quat, demo.phase, demo.fps)
+    assert got.text == "HELLO" and got.letter_height == src.letter_height  # what is written is not copied
+    assert got.start_xy == pytest.approx(src.start_xy, abs=1e-9) and got.start_yaw == pytest.approx(1.4, abs=1e-9)
+    assert got.tilt_deg == pytest.approx(25.0, abs=1e-6) and got.yaw == pytest.approx(0.3, abs=1e-6)
+    assert got.origin == pytest.approx(src.origin, abs=1e-6)  # the first pen-down point, same text
+    assert got.pickup_height == pytest.approx(0.12, abs=1e-9)
+    assert got.hold_time == pytest.approx(1.5, abs=0.2) and got.transfer_time == pytest.approx(0.8, abs=0.2)
+    # the CLI: --like FILE --like-id ID; an unknown id is a one-line error, exit 2, nothing written
+    from dextag.data.store import write_dataset
+
+    refs = tmp_path / "refs.h5"
+    write_dataset(refs, [demo])
+    out = tmp_path / "hi.h5"
+    assert main(["traj", "pen", "--out", str(out), "--plan.text", "HI", "--like", str(refs), "--like-id", "src"]) == 0
+    assert "placed like src" in capsys.readouterr().out
+    assert main(["traj", "pen", "--out", str(tmp_path / "bad.h5"), "--like", str(refs), "--like-id", "nope"]) == 2
+    assert "expected a demo id" in capsys.readouterr().err and not (tmp_path / "bad.h5").exists()

@@ -20,6 +20,10 @@ class PenArgs:
     plan: PenWritingConfig = dataclasses.field(default_factory=PenWritingConfig)
     png: Path | None = None  # picture of the path; default OUT with .png
     seed: int = 0  # unused by the deterministic planner; kept for the --seed convention
+    like: Path | None = None
+    """a demo HDF5: place, lift and tilt the pen as its demo `--like-id` does (overrides those --plan fields)"""
+    like_id: str | None = None
+    """the demo of --like (default: its first)"""
 
 
 @dataclass
@@ -40,8 +44,9 @@ def main(argv: list[str]) -> int:
     if isinstance(args, PenArgs):
         spec = get_object("pen")
         geom = pen_geometry(spec)
-        traj = plan_pen_writing(args.plan, geom)
-        point, name, demo_id = tip_positions(traj, geom), "pen", f"write_{args.plan.text.replace(' ', '_')}"
+        plan = args.plan if args.like is None else _placed_like(args, geom)
+        traj = plan_pen_writing(plan, geom)
+        point, name, demo_id = tip_positions(traj, geom), "pen", f"write_{plan.text.replace(' ', '_')}"
     else:
         spec = get_object("hammer")
         traj = plan_hammer_swings(args.plan, hammer_geometry(spec))
@@ -50,3 +55,21 @@ def main(argv: list[str]) -> int:
     png = plot_trajectory(traj, args.png or args.out.with_suffix(".png"), point=point)
     print(f"wrote {args.out} ({demo_id}: {len(traj)} frames, {traj.t[-1]:.1f} s at {traj.fps:g} Hz) and {png}")
     return 0
+
+
+def _placed_like(args: PenArgs, geom):
+    from dextag.data.store import open_dataset
+    from dextag.errors import DextagError
+    from dextag.traj.pen import placed_like
+
+    demos = open_dataset(args.like)
+    if not len(demos):
+        raise DextagError(f"{args.like}: --like: expected a dataset with demos, found none")
+    demo_id = args.like_id or demos.demo_ids[0]
+    d = demos.load(demo_id)
+    if d.object != "pen" or d.phase is None:
+        raise DextagError(f"{args.like}:{demo_id}: expected a pen demo with phases, found {d.object!r}")
+    plan = placed_like(args.plan, geom, d.object_pos, d.object_quat, d.phase, d.fps)
+    print("placed like " + demo_id + ": " + ", ".join(
+        f"{k}={v}" for k, v in dataclasses.asdict(plan).items() if v != getattr(args.plan, k)))
+    return plan

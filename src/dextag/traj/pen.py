@@ -14,6 +14,7 @@ horizontal and its origin `radius` above the table.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from dataclasses import replace as dataclasses_replace
 
 import numpy as np
 
@@ -153,3 +154,36 @@ def tip_positions(traj: ObjectTrajectory, geom: PenGeometry) -> np.ndarray:
     """(T,3) m, world: the pen tip along a trajectory (for plots and tests)."""
     tip_obj = np.broadcast_to(np.asarray(geom.pen_axis, np.float64) * geom.tip_offset, traj.object_pos.shape)
     return traj.object_pos + rotate_np(traj.object_quat, tip_obj)
+
+
+def placed_like(cfg: PenWritingConfig, geom: PenGeometry, object_pos: np.ndarray, object_quat: np.ndarray,
+                phase: np.ndarray, fps: float) -> PenWritingConfig:
+    """`cfg` with the pen placed, lifted and held as in a demonstration (object pose (T,3)/(T,4) wxyz, phase (T,)
+    `dextag.data.demo.PHASES` indexes): where the pen lies (`start_xy`, `start_yaw`), when and how high it is
+    lifted (`hold_time`, `transfer_time`, `pickup_height`), and the demo's first pen-down point, tilt and tip
+    direction (`origin`, `tilt_deg`, `yaw`). A student that has learned that demo then sees the same task up to
+    what it writes."""
+    from dextag.data.demo import PHASES
+
+    axis = rotate_np(object_quat, np.broadcast_to(np.asarray(geom.pen_axis, np.float64), object_pos.shape))
+    tip = object_pos + geom.tip_offset * axis
+    writing = np.flatnonzero(phase == PHASES.index("functional"))
+    picking = np.flatnonzero(phase == PHASES.index("pickup"))
+    if len(writing) == 0 or len(picking) == 0:
+        raise DextagError("traj:like: expected a demo with pickup and functional phases")
+    rest_z = object_pos[0, 2]
+    lift = picking[object_pos[picking, 2] > rest_z + 0.002]
+    if len(lift) == 0:
+        raise DextagError("traj:like: expected the pen to be lifted in the demo's pickup phase")
+    down = writing[tip[writing, 2] < tip[writing, 2].min() + 0.001]  # tip on the table
+    heading = axis[writing, :2].mean(0)
+    tilt = float(np.degrees(np.arccos(np.clip(-axis[writing, 2], -1, 1))).mean())
+    yaw = float(np.arctan2(heading[1], heading[0]))
+    placed = dataclasses_replace(cfg, yaw=yaw, tilt_deg=tilt, origin=(0.0, 0.0))
+    first = text_tip_path(placed)[0][0]  # the first stroke's start with the baseline at the world origin
+    return dataclasses_replace(
+        placed, origin=(float(tip[down[0], 0] - first[0]), float(tip[down[0], 1] - first[1])),
+        start_xy=(float(object_pos[0, 0]), float(object_pos[0, 1])),
+        start_yaw=float(np.arctan2(axis[0, 1], axis[0, 0])), hold_time=max(float(lift[0]) / fps, 0.1),
+        transfer_time=max(float(picking[-1] - lift[0] + 1) / fps, 0.1),
+        pickup_height=float(object_pos[picking[-1], 2] - rest_z))
