@@ -9,7 +9,8 @@ from fakes import FakeClock, FakeCloud, FakeRobot, FakeWujiHand, FakeXArmAPI  # 
 
 from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7
 from dextag.deploy.loop import ControlLoop, LoopConfig
-from dextag.deploy.metrics import StageConfig, furthest_stage, format_stage_table, stage_table, tracked_fraction
+from dextag.deploy.metrics import (StageConfig, furthest_stage, format_stage_table, stage_table, tracked_fraction,
+                                   writing_error)
 from dextag.deploy.obs import StudentObsBuilder
 from dextag.deploy.robot import JOINT_NAMES, N_JOINTS, RobotState, SensorLost, check_state
 from dextag.deploy.safety import SafetyLimits, UnsafeCommand, clamp_command
@@ -230,6 +231,22 @@ def test_tracked_fraction_hand_cases():
     assert tracked_fraction(off, quat, ref, quat, cfg) == 0.4
     assert tracked_fraction(ref[:5], quat[:5], ref, quat, cfg) == 0.5  # stopped after 5 of 10 frames
     assert tracked_fraction(ref[:0], quat[:0], ref, quat, cfg) == 0.0
+
+
+def test_writing_error_hand_cases():
+    """Planned tip at (0.1, 0, 0) (tip 0.1 m along object x, object at the origin); the written pen 3, 4, 2 mm off
+    on the pen-down frames: 5 mm in xy, its tip 2 mm above the table; a pen lifted 1 cm on one frame."""
+    T, quat = 4, np.tile([1.0, 0, 0, 0], (4, 1))
+    ref = np.zeros((T, 3))
+    down = np.array([False, True, True, False])
+    pos = ref + [0.003, 0.004, 0.002]
+    pos[2, 2] = 0.01
+    w = writing_error(pos, quat, ref, quat, down, np.array([0.1, 0.0, 0.0]))
+    assert w == {"pen_down_frames": 2, "written_share": 1.0, "tip_xy_error_mean_mm": 5.0, "tip_xy_error_p95_mm": 5.0,
+                 "tip_on_table_share": 0.5}
+    stopped = writing_error(pos[:2], quat[:2], ref, quat, down, np.array([0.1, 0.0, 0.0]))
+    assert stopped["written_share"] == 0.5 and stopped["tip_on_table_share"] == 0.5  # the missed frame is not on it
+    assert writing_error(pos, quat, ref, quat, np.zeros(T, bool), np.zeros(3)) == {"pen_down_frames": 0}
 
 
 def test_stage_table_best_of_3_and_per_attempt():

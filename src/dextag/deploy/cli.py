@@ -71,13 +71,18 @@ def main(argv: list[str]) -> int:
             print(f"attempt {i + 1}: furthest stage {reached} after {r.steps} steps, {100 * r.tracked:.1f} % of the"
                   " trajectory tracked"
                   + (f" (stopped: {r.stopped})" if r.stopped else ""))
+            if r.writing and r.writing["pen_down_frames"]:
+                w = r.writing
+                print(f"  writing: tip {w['tip_xy_error_mean_mm']} mm from the letters on average (95 %: "
+                      f"{w['tip_xy_error_p95_mm']} mm), on the table {100 * w['tip_on_table_share']:.0f} % of the "
+                      f"{w['pen_down_frames']} pen-down frames")
         print(format_stage_table(table))
         if args.out:
             from dextag.utils.atomic import write_text_atomic
 
             payload = {"target": target.demo_id, "table": table,
                        "attempts": [{"stage": r.stage, "steps": r.steps, "stopped": r.stopped,
-                                     "tracked": round(r.tracked, 4)} for r in results]}
+                                     "tracked": round(r.tracked, 4), "writing": r.writing} for r in results]}
             write_text_atomic(args.out, json.dumps(payload, indent=2) + "\n")
         return 0
     from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7

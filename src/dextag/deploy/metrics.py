@@ -73,6 +73,27 @@ def tracked_fraction(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = St
     return first_bad / len(ref_pos)
 
 
+def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, table_tol: float = 0.005) -> dict:
+    """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
+    written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
+    those frames with the written tip within `table_tol` m of the table (z = 0). Frames after a stop count
+    as missed: their error is not averaged, and `written_share` says how many were written at all."""
+    from dextag.traj.path import rotate_np
+
+    n = min(len(obj_pos), len(ref_pos))
+    down = np.asarray(pen_down, bool)[:len(ref_pos)]
+    tip = lambda p, q: np.asarray(p)[:n] + rotate_np(np.asarray(q)[:n], np.broadcast_to(tip_local, (n, 3)))
+    written, planned = tip(obj_pos, obj_quat), tip(ref_pos, ref_quat)
+    here = down[:n]
+    if not down.any():
+        return {"pen_down_frames": 0}
+    err = np.linalg.norm(written[here, :2] - planned[here, :2], axis=1) if here.any() else np.full(1, np.nan)
+    return {"pen_down_frames": int(down.sum()), "written_share": round(float(here.sum() / down.sum()), 4),
+            "tip_xy_error_mean_mm": round(1000 * float(err.mean()), 1),
+            "tip_xy_error_p95_mm": round(1000 * float(np.percentile(err, 95)), 1),
+            "tip_on_table_share": round(float((written[here, 2] < table_tol).sum() / down.sum()), 4)}
+
+
 def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:
     """Rates from `{reference: [stage of attempt 1, 2, …]}` (in the order run).
 

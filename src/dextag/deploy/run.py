@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
-from dextag.deploy.metrics import StageConfig, furthest_stage, stage_table, tracked_fraction
+from dextag.deploy.metrics import StageConfig, furthest_stage, stage_table, tracked_fraction, writing_error
 from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
 from dextag.deploy.robot import PointCloud
 from dextag.deploy.safety import SafetyLimits
@@ -25,6 +25,7 @@ class Target:
     pos: np.ndarray  # (T,3) m world
     quat: np.ndarray  # (T,4) wxyz
     functional_start: int  # first frame of the functional phase (Grasp pose is scored there)
+    pen_down: np.ndarray | None = None  # (T,) bool: a writing target's tip is on the table (`dextag traj pen`)
 
 
 def load_target(path: Path, demo_id: str | None = None) -> Target:
@@ -41,7 +42,9 @@ def load_target(path: Path, demo_id: str | None = None) -> Target:
     d = ds.load(demo_id)
     phase = d.phase if d.phase is not None else np.zeros(d.num_frames, np.int8)
     func = np.flatnonzero(phase == PHASES.index("functional"))
-    return Target(demo_id, d.object, d.object_pos, d.object_quat, int(func[0]) if len(func) else d.num_frames // 2)
+    down = d.extras.get("pen_down") if d.extras else None
+    return Target(demo_id, d.object, d.object_pos, d.object_quat, int(func[0]) if len(func) else d.num_frames // 2,
+                  None if down is None else np.asarray(down).astype(bool))
 
 
 @dataclass
@@ -65,6 +68,7 @@ class AttemptResult:
     tracked: float  # share of the reference tracked within the limits before the first miss
     object_pos: np.ndarray
     object_quat: np.ndarray
+    writing: dict | None = None  # a writing target: `metrics.writing_error` of this attempt
 
 
 def sim_scene(object_name: str):
@@ -86,6 +90,15 @@ def camera_from_manifest(manifest: dict):
     cfg = WristCameraConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()})
     n = next((i["shape"][1] for i in manifest["inputs"] if i["name"] == "student_points"), cfg.n_points)
     return dataclasses.replace(cfg, n_points=int(n))
+
+
+def pen_tip_local(object_name: str) -> np.ndarray:
+    """(3,) m, object frame: the writing tip of a pen (`traj.io.pen_geometry`)."""
+    from dextag.assets.objects import get_object
+    from dextag.traj.io import pen_geometry
+
+    geom = pen_geometry(get_object(object_name))
+    return np.asarray(geom.pen_axis, np.float64) * geom.tip_offset
 
 
 def home_qpos(object_name: str) -> np.ndarray:
@@ -132,7 +145,9 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         quat = np.array([q for _, q in poses])
         stage = furthest_stage(pos, quat, target.pos, target.quat, target.functional_start, stage_cfg)
         tracked = tracked_fraction(pos, quat, target.pos, target.quat, stage_cfg)
-        results.append(AttemptResult(stage, report.steps, report.stopped, tracked, pos, quat))
+        writing = None if target.pen_down is None else writing_error(pos, quat, target.pos, target.quat,
+                                                                      target.pen_down, pen_tip_local(target.object))
+        results.append(AttemptResult(stage, report.steps, report.stopped, tracked, pos, quat, writing))
         if renderer is not None:
             renderer.close()
             _write_video(cfg.video, frames, fps=50.0 / cfg.video_every)
