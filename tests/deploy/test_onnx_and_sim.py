@@ -133,11 +133,14 @@ def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys,
                  "--plan.travel-speed", "0.2"]) == 0
     out_json = tmp_path / "stages.json"
     assert main(["deploy", "--robot", "sim", "--policy", str(path), "--traj", str(traj), "--attempts", "2",
-                 "--out", str(out_json)]) == 0
+                 "--out", str(out_json), "--writing-png", str(tmp_path / "w.png")]) == 0
     text = capsys.readouterr().out
     assert "| best of 3 |" in text and "| per attempt |" in text and "attempt 2" in text
     result = json.loads(out_json.read_text())
     assert len(result["attempts"]) == 2 and result["table"]["per_attempt"]["pickup"][1] == 2
+    writing = result["attempts"][0]["writing"]  # a writing target: the tip against the letters
+    assert writing["pen_down_frames"] > 0 and writing["tip_xy_error_mean_mm"] > 0 and "writing: tip" in text
+    assert (tmp_path / "w.png").stat().st_size > 1000
 
 
 def test_deploy_dry_run_on_the_hardware_adapters(capsys, exported, tmp_path):

@@ -30,11 +30,14 @@ class Args:
     xarm_ip: str = "192.168.1.185"
     velocity_scale: float = 0.3  # xarm: fraction of the joint velocity limits the clamp allows
     out: Path | None = None  # JSON with the stage table and per-attempt results
+    writing_png: Path | None = None  # sim, writing target: planned vs written tip path of every attempt
     seed: int = 0
 
 
 def main(argv: list[str]) -> int:
     import json
+
+    import numpy as np
 
     from dextag.deploy.metrics import STAGES, format_stage_table
     from dextag.deploy.onnx_io import OnnxPolicy
@@ -77,6 +80,16 @@ def main(argv: list[str]) -> int:
                       f"{w['tip_xy_error_p95_mm']} mm), on the table {100 * w['tip_on_table_share']:.0f} % of the "
                       f"{w['pen_down_frames']} pen-down frames")
         print(format_stage_table(table))
+        if args.writing_png is not None and target.pen_down is not None:
+            from dextag.constants import CONTROL_DT
+            from dextag.deploy.run import pen_tip_local
+            from dextag.traj.path import rotate_np
+            from dextag.traj.plot import plot_writing
+
+            tip = lambda p, q: p + rotate_np(q, np.broadcast_to(pen_tip_local(target.object), p.shape))
+            png = plot_writing(tip(target.pos, target.quat), [tip(r.object_pos, r.object_quat) for r in results],
+                               target.pen_down, 1.0 / CONTROL_DT, args.writing_png, title=f"{target.demo_id}: {args.policy.name}")
+            print(f"wrote {png}")
         if args.out:
             from dextag.utils.atomic import write_text_atomic
 
