@@ -66,12 +66,14 @@ def test_pen_tip_is_on_the_table_while_writing_and_lifted_between_strokes():
     tr = plan_pen_writing(cfg, geom)
     tip = tip_positions(tr, geom)
     assert tr.pen_down.any()
-    np.testing.assert_allclose(tip[tr.pen_down, 2], 0.0, atol=1e-9)
+    # the tip is the end disc's centre: tilted 15 deg, its lowest rim point is r sin 15 deg = 1.81 mm below it
+    contact = 0.007 * np.sin(np.radians(15.0)) + 0.0005
+    np.testing.assert_allclose(tip[tr.pen_down, 2], contact, atol=1e-9)
     # every change from pen-down to pen-up rises to the lift height before moving on
     ups = np.flatnonzero(tr.pen_down[:-1] & ~tr.pen_down[1:])
     for i in ups[:-1]:
         nxt = np.flatnonzero(tr.pen_down[i + 1:])[0] + i + 1
-        assert tip[i + 1:nxt, 2].max() == pytest.approx(cfg.lift_height, abs=1e-6)
+        assert tip[i + 1:nxt, 2].max() == pytest.approx(contact + cfg.lift_height, abs=1e-6)
     # nowhere below the table; pen lies at rest (radius) at start and end
     assert tip[:, 2].min() >= -1e-9
     assert tr.object_pos[0, 2] == pytest.approx(geom.radius) and tr.object_pos[-1, 2] == pytest.approx(geom.radius)

@@ -76,7 +76,7 @@ def tracked_fraction(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = St
 def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, table_tol: float = 0.005) -> dict:
     """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
     written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
-    those frames with the written tip within `table_tol` m of the table (z = 0). Frames after a stop count
+    those frames with the written tip at most `table_tol` m above its planned height (on the table). Frames after a stop count
     as missed: their error is not averaged, and `written_share` says how many were written at all."""
     from dextag.traj.path import rotate_np
 
@@ -91,7 +91,7 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
     return {"pen_down_frames": int(down.sum()), "written_share": round(float(here.sum() / down.sum()), 4),
             "tip_xy_error_mean_mm": round(1000 * float(err.mean()), 1),
             "tip_xy_error_p95_mm": round(1000 * float(np.percentile(err, 95)), 1),
-            "tip_on_table_share": round(float((written[here, 2] < table_tol).sum() / down.sum()), 4)}
+            "tip_on_table_share": round(float((written[here, 2] - planned[here, 2] < table_tol).sum() / down.sum()), 4)}
 
 
 def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:

@@ -3,7 +3,7 @@
 The trajectory has the phases of a collected demonstration, so the student sees a familiar task:
 the pen lies on the table (`approach`), is lifted (`pickup`), turned tip-down about its centre (which
 keeps the pickup height) above the first stroke, then lowered to it (`reorient`), writes every stroke with
-its tip at z = 0 and lifts `lift_height` between strokes (`functional`), is laid back where it started
+its tip on the table (the end disc's lowest rim point `CONTACT_CLEARANCE` above it) and lifts `lift_height` between strokes (`functional`), is laid back where it started
 (`place`) and left there (`release`).
 
 Pen geometry: the tip is the point `tip_offset · pen_axis` of the object frame (pen_axis is a unit
@@ -22,6 +22,9 @@ from dextag.constants import DEMO_FPS
 from dextag.errors import DextagError
 from dextag.traj.font import layout_text
 from dextag.traj.path import ObjectTrajectory, Segment, axis_angle_quat, quat_from_to, quat_mul_np, rotate_np, sample_segments
+
+
+CONTACT_CLEARANCE = 0.0005  # m between the table and the pen's lowest point while writing (as the synthetic demos)
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,9 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
 
     segs: list[Segment] = [Segment(rest_pos, q_rest, cfg.hold_time, "approach")]
     segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup"))
-    strokes = text_tip_path(cfg)
+    # the tip (the axis end) as high as the tilted end disc's lowest rim point needs: 0.5 mm above the table
+    contact = np.array([0.0, 0.0, geom.radius * np.sin(np.radians(cfg.tilt_deg)) + CONTACT_CLEARANCE])
+    strokes = [stroke + contact for stroke in text_tip_path(cfg)]
     up = np.array([0.0, 0.0, cfg.lift_height])
     lifted = rest_pos + [0, 0, cfg.pickup_height]
     # the pen turns about its centre, where the fingers hold it (as in the demonstrations), not about its tip:

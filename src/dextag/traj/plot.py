@@ -44,14 +44,14 @@ def plot_trajectory(traj: ObjectTrajectory, path: str | Path, point: np.ndarray 
 def plot_writing(planned_tip: np.ndarray, written_tips: list[np.ndarray], pen_down: np.ndarray, fps: float,
                  path: str | Path, title: str = "") -> Path:
     """What a pen attempt wrote: top view of the planned strokes (pen-down frames) and each attempt's tip on the
-    same frames, dots where it touched the table (within 5 mm); the tip heights over time. Tips (T,3) m, world."""
+    same frames, dots where it touched the table (within 5 mm of the planned height); the tip heights over time. Tips (T,3) m, world."""
     plt = _pyplot()
     fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [1.4, 1]})
     down = np.asarray(pen_down, bool)
     ax_xy.plot(*np.where(down[:, None], planned_tip[:, :2], np.nan).T, "-", color="C0", lw=2.5, label="planned")
     for k, tip in enumerate(written_tips):
         n = min(len(tip), len(down))
-        on = down[:n] & (tip[:n, 2] < 0.005)
+        on = down[:n] & (tip[:n, 2] - planned_tip[:n, 2] < 0.005)
         ax_xy.plot(*np.where(down[:n, None], tip[:n, :2], np.nan).T, "-", color=f"C{k + 1}", lw=0.8,
                    label=f"attempt {k + 1}, same frames")
         ax_xy.plot(tip[:n][on, 0], tip[:n][on, 1], ".", color=f"C{k + 1}", ms=2.5)
