@@ -260,3 +260,16 @@ def test_residual_actions_scale_arm_and_hand_separately(make_env, hold_refs):
     expect = (ref + torch.tensor([0.02] * 7 + [0.1] * 20)).clamp(env.ctrl_low, env.ctrl_high)
     assert torch.allclose(env._ctrl(a), expect, atol=1e-6)
     assert torch.allclose(env._ctrl(torch.zeros(2, 27)), ref.clamp(env.ctrl_low, env.ctrl_high), atol=1e-6)
+
+
+def test_starts_place_the_hand_in_the_start_posture_and_servo_to_the_reference(make_env, hold_refs):
+    """A start is placed in `start_hand_pos` (the retarget's unsqueezed contact posture), while the reference
+    joints (the squeezed servo targets) stay what residual actions add to and what is tracked."""
+    refs = hold_refs(m=1, length=20)
+    refs.start_hand_pos = refs.joint_pos[:, :, 7:].clone() + 0.05
+    env = make_env(refs, num_envs=2, mode="eval")
+    env.reset()
+    q = env.backend.state().qpos[:, :27]
+    torch.testing.assert_close(q[:, 7:], refs.start_hand_pos[0, :1].expand(2, 20), atol=1e-5, rtol=0)
+    torch.testing.assert_close(q[:, :7], refs.joint_pos[0, :1, :7].expand(2, 7), atol=1e-5, rtol=0)
+    torch.testing.assert_close(env.reference_action(), env._normalise(refs.joint_pos[0, 1:2].expand(2, 27)))

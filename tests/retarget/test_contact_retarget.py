@@ -81,3 +81,40 @@ def test_reference_uses_the_retargeted_palm_position():
     assert robot_wrist_pos(demo) is human
     demo.extras["retarget_wrist_pos"] = human + 0.01
     np.testing.assert_allclose(robot_wrist_pos(demo), human + 0.01)
+
+
+def test_a_negative_squeeze_backs_touching_tips_off_and_starts_use_the_unsqueezed_hand():
+    tips = torch.zeros(1, 5, 3, dtype=torch.float64)
+    tips[:, 1, 0] = 0.04
+    gates = torch.zeros(1, 5, dtype=torch.bool)
+    gates[:, [0, 1]] = True
+    out = squeeze_targets(tips, gates, depth=-0.005, window=1)
+    np.testing.assert_allclose(out[0, :2, 0].numpy(), [-0.005, 0.045])  # 5 mm apart from the centre, each
+    from dextag.envs.reference import start_hand_qpos
+
+    demo = SimpleNamespace(hand_qpos=np.zeros((3, 20)), extras={})
+    assert start_hand_qpos(demo) is demo.hand_qpos
+    demo.extras["retarget_start_hand_qpos"] = np.ones((3, 20))
+    np.testing.assert_allclose(start_hand_qpos(demo), 1.0)
+
+
+def test_retarget_stores_an_unsqueezed_start_posture_for_touching_frames(monkeypatch):
+    from dextag.retarget import reference
+    from dextag.retarget.reference import RetargetConfig, default_chains, retarget_demo
+
+    hand, arm = default_chains()
+    q_mid = hand.mid()[None].double()
+    tips = hand.fk(q_mid).tip_pos[0].numpy()  # wrist-frame robot tips at mid range: reachable, touching
+    T = 12
+    demo = SimpleNamespace(fingertip_pos=np.tile(tips, (T, 1, 1)), wrist_pos=np.tile([0.1, 0.0, 0.25], (T, 1)),
+                           wrist_quat=np.tile([0.0, 1.0, 0.0, 0.0], (T, 1)), tactile=None,
+                           extras={}, demo_id="d", fps=50.0)
+    monkeypatch.setattr(reference, "demo_gates", lambda d: np.ones((T, 5), bool))  # the glove: every tip touches
+    cfg = RetargetConfig(scale_fingertips=False, grasp_centred=False, min_tip_height=None)
+    r = retarget_demo(demo, hand, arm, cfg)
+    assert r.start_hand_qpos is not None and "retarget_start_hand_qpos" in r.extras()
+    squeezed = hand.fk(torch.as_tensor(r.hand_qpos)).tip_pos.numpy()
+    start = hand.fk(torch.as_tensor(r.start_hand_qpos)).tip_pos.numpy()
+    # the start posture's tips sit on the (unsqueezed) targets; the servo targets are pulled inward
+    assert np.linalg.norm(start - tips, axis=-1)[T // 2].mean() < 0.004
+    assert np.linalg.norm(squeezed - tips, axis=-1)[T // 2].mean() > np.linalg.norm(start - tips, axis=-1)[T // 2].mean() + 0.003

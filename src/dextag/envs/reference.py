@@ -39,6 +39,7 @@ class ReferenceSet:
     has_tactile: Tensor  # (M,) bool
     fingertip_dist: Tensor | None = None  # (M,Tmax,5) m, human (mocap) fingertip-object signed distance
     start_ok: Tensor | None = None  # (M,Tmax) bool, frames fit for a training start (retarget reachable)
+    start_hand_pos: Tensor | None = None  # (M,Tmax,20) rad: the hand where a start is placed (`start_hand_qpos`)
 
     FRAME_FIELDS = ("joint_pos", "wrist_pos", "wrist_quat", "fingertip_local", "object_pos", "object_quat",
                     "tactile", "fingertip_dist")
@@ -202,6 +203,14 @@ def robot_fingertips(d) -> np.ndarray:
 
 
 RETARGET_WRIST_KEY = "retarget_wrist_pos"  # extras written by `dextag retarget`
+RETARGET_START_HAND_KEY = "retarget_start_hand_qpos"  # extras written by `dextag retarget`
+
+
+def start_hand_qpos(d) -> np.ndarray:
+    """(T,20) rad: the hand posture a simulation started at each frame is placed in: the retarget's unsqueezed
+    contact posture (the fingers on the object's surface, not the servo targets inside it); else hand_qpos."""
+    q = d.extras.get(RETARGET_START_HAND_KEY) if d.extras else None
+    return d.hand_qpos if q is None else q
 
 
 def robot_wrist_pos(d) -> np.ndarray:
@@ -237,6 +246,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
         "fingertip_human": f32(d.fingertip_pos),
         "wrist_human": f32(d.wrist_pos),
         "start_ok": f32(start_frames_ok(d)),
+        "start_hand_pos": f32(start_hand_qpos(d)),
         "object_pos": f32(d.object_pos),
         "object_quat": f32(d.object_quat),
         "tactile": f32(d.tactile.reshape(T, TACTILE_PIXELS)) if d.tactile is not None

@@ -305,6 +305,8 @@ class TrackingEnv(VecEnv):
         n_ids = len(ids)
         qpos = torch.zeros(self.num_envs, N_ACTIONS + 7, device=self.device)
         qpos[ids, ROBOT] = tg["joint_pos"]
+        if self.refs.start_hand_pos is not None:  # fingers on the object's surface, not at the squeezed targets
+            qpos[ids, HAND] = self.refs.frame(ref, start, names=("start_hand_pos",))["start_hand_pos"]
         qpos[ids, N_ACTIONS:N_ACTIONS + 3] = tg["object_pos"]
         qpos[ids, N_ACTIONS + 3:] = tg["object_quat"]
         qvel = torch.zeros(self.num_envs, N_ACTIONS + 6, device=self.device)

@@ -57,6 +57,7 @@ class RetargetConfig:
     # the other touching tips (a position servo aimed at the surface holds nothing: the grip force needs an error)
     min_tip_height: float | None = 0.003  # m above the table top for fingertip targets (the tip point is on the
     # finger surface: a sim tip touching the pen reads ~0 mm); None: off
+    start_squeeze_depth: float = 0.0  # m: the same for the posture a simulation starting at a frame is placed in
     squeeze_window: int = 9  # frames: the gates are averaged over this window, so the squeeze ramps in and out
     dtype: str = "float32"  # hand IK precision (float32: ~2x faster, residuals unchanged at 0.01 mm)
 
@@ -72,9 +73,11 @@ class Retargeted:
     palm_rot_error: np.ndarray  # (T,) rad
     unreachable: np.ndarray  # (T,) bool
     wrist_pos: np.ndarray  # (T,3) world, the robot palm position (the demo's wrist moved by grasp-centred scaling)
+    start_hand_qpos: np.ndarray | None = None  # (T,20) the hand solved without the squeeze (where a start is placed)
 
     def extras(self) -> dict[str, np.ndarray]:
-        return {"retarget_wrist_pos": self.wrist_pos, "retarget_tip_residual": self.tip_residual, "retarget_tip_target": self.tip_target,
+        start = {} if self.start_hand_qpos is None else {"retarget_start_hand_qpos": self.start_hand_qpos}
+        return start | {"retarget_wrist_pos": self.wrist_pos, "retarget_tip_residual": self.tip_residual, "retarget_tip_target": self.tip_target,
                 "retarget_scale": np.full(len(self.tip_residual), self.scale),
                 "arm_palm_pos_error": self.palm_pos_error, "arm_palm_rot_error": self.palm_rot_error,
                 "arm_unreachable": self.unreachable.astype(np.int8)}
@@ -176,7 +179,7 @@ def hand_targets(fingertip_pos: np.ndarray, chain: HandChain, cfg: RetargetConfi
     ch = chain.to(getattr(torch, cfg.dtype))
     scale = hand_scale(fingertip_pos, ch, cfg.scale_range) if cfg.scale_fingertips else 1.0
     targets = torch.as_tensor(fingertip_pos, dtype=ch.lower.dtype) * scale
-    if cfg.squeeze_depth > 0 and gates is not None:
+    if cfg.squeeze_depth != 0 and gates is not None:  # < 0: backed off the surface
         targets = squeeze_targets(targets, torch.as_tensor(np.asarray(gates, bool)), cfg.squeeze_depth,
                                   cfg.squeeze_window)
     return targets, scale
@@ -310,12 +313,20 @@ def retarget_demos(demos, hand: HandChain, arm: ArmChain, cfg: RetargetConfig = 
         wrists.append(robot_wrist(d.wrist_pos, d.wrist_quat, pivot, scale, weight))
     arms = retarget_arm_batch(wrists, [d.wrist_quat for d in demos], arm, cfg)
     out = []
-    for d, (tips, scale), wrist, (qa, pe, re, bad) in zip(demos, targets, wrists, arms):
+    for d, g, (tips, scale), wrist, (qa, pe, re, bad) in zip(demos, gates, targets, wrists, arms):
         if cfg.min_tip_height is not None:
             tips = above_table(tips, wrist, d.wrist_quat, cfg.min_tip_height)
         q, res = solve_hand_targets(tips, hand, cfg)
+        start = None
+        if cfg.squeeze_depth > 0 and g is not None:
+            # the squeezed hand is a servo target 10 mm inside the object: a simulation started there (a training
+            # start in mid-grasp) ejects the object at the first step. Starts take the unsqueezed contact posture.
+            contact, _ = hand_targets(d.fingertip_pos, hand, replace(cfg, squeeze_depth=cfg.start_squeeze_depth), g)
+            if cfg.min_tip_height is not None:
+                contact = above_table(contact, wrist, d.wrist_quat, cfg.min_tip_height)
+            start = solve_hand_targets(contact, hand, cfg)[0].double().numpy()
         out.append(Retargeted(q.double().numpy(), qa.numpy(), res.double().numpy(), tips.double().numpy(), scale,
-                              pe.numpy(), re.numpy(), bad.numpy(), wrist))
+                              pe.numpy(), re.numpy(), bad.numpy(), wrist, start))
     return out
 
 
