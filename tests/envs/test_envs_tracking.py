@@ -273,3 +273,38 @@ def test_starts_place_the_hand_in_the_start_posture_and_servo_to_the_reference(m
     torch.testing.assert_close(q[:, 7:], refs.start_hand_pos[0, :1].expand(2, 20), atol=1e-5, rtol=0)
     torch.testing.assert_close(q[:, :7], refs.joint_pos[0, :1, :7].expand(2, 7), atol=1e-5, rtol=0)
     torch.testing.assert_close(env.reference_action(), env._normalise(refs.joint_pos[0, 1:2].expand(2, 27)))
+
+
+def test_state_bank_keeps_running_states_and_restores_them():
+    from dextag.envs.state_bank import StateBank
+
+    bank = StateBank(size=3)
+    row = lambda k, v: dict(qpos=torch.full((k, 4), v), qvel=torch.full((k, 2), v), ref=torch.full((k,), int(v)),
+                            t=torch.full((k,), int(v)), last_action=torch.full((k, 27), v),
+                            history=torch.full((k, 2, 5), v))
+    bank.add(**row(2, 1.0))
+    assert len(bank) == 2
+    bank.add(**row(2, 2.0))  # ring: the oldest is overwritten
+    assert len(bank) == 3 and bank.count == 4 and sorted(bank.data["t"].tolist()) == [1, 2, 2]
+    s = bank.sample(5, torch.Generator().manual_seed(0))
+    assert s["qpos"].shape == (5, 4) and set(s["t"].tolist()) <= {1, 2}
+
+
+def test_banked_starts_restore_a_state_the_policy_reached(make_env, hold_refs):
+    """With rsi_bank_fraction 1 every reset after the first episodes restores a banked world: its frame (the
+    episode's new start), its joints and the history; states are banked every `rsi_bank_every` steps."""
+    from dextag.envs.augment import AugmentConfig
+    from dextag.errors import DextagError
+
+    env = make_env(hold_refs(m=1, length=40), num_envs=4, seed=3, rsi_bank_fraction=1.0, rsi_bank_every=5,
+                   rsi_frame0_fraction=1.0, augment=AugmentConfig(enabled=False))
+    assert len(env.bank) == 0 and (env.start == 0).all()
+    for _ in range(5):
+        env.step(reference_action(env))
+    assert len(env.bank) == 4 and (env.bank.data["t"][:4] == 5).all()
+    q_banked = env.bank.data["qpos"][0].clone()
+    env._reset_envs(torch.tensor([2]))
+    assert int(env.start[2]) == 5 and int(env.t[2]) == 5 and int(env.episode_length_buf[2]) == 0
+    torch.testing.assert_close(env.backend.state().qpos[2], q_banked, atol=1e-5, rtol=0)
+    with pytest.raises(DextagError, match="augmentation off"):
+        make_env(hold_refs(m=1, length=40), num_envs=2, rsi_bank_fraction=0.5, augment=AugmentConfig())

@@ -41,6 +41,7 @@ from dextag.envs import augment as aug_lib
 from dextag.envs import rewards as R
 from dextag.envs import terminations as TERM
 from dextag.envs.completion import completion
+from dextag.envs.state_bank import StateBank
 from dextag.envs.obs import HISTORY_STEP_DIM, check_variant, format_spec, group_shape, obs_spec
 from dextag.envs.reference import ReferenceSet
 from dextag.errors import DextagError
@@ -79,6 +80,11 @@ class TrackingEnvConfig:
     # approach; measured 2026-12-13)
     rsi_max_penetration: float = 0.005  # m
     rsi_retries: int = 0
+    # share of training starts restored from states the policy itself reached (`envs.state_bank`): practice for
+    # the phases after the grasp, where a reference start drops the object
+    rsi_bank_fraction: float = 0.0
+    rsi_bank_size: int = 4096  # states kept
+    rsi_bank_every: int = 10  # control steps between the states one episode adds
     augment: aug_lib.AugmentConfig = field(default_factory=aug_lib.AugmentConfig)
     augment_in_eval: bool = False
     augment_arm_ik: bool = True  # re-solve the arm joints for the augmented start wrist (see augment.arm_joint_offset)
@@ -99,6 +105,11 @@ class TrackingEnvConfig:
                 raise DextagError(f"env config:{name}: expected one of {', '.join(allowed)}, found {value!r}")
         if self.num_envs < 1:
             raise DextagError(f"env config:num_envs: expected >= 1, found {self.num_envs}")
+        if not 0.0 <= self.rsi_bank_fraction <= 1.0:
+            raise DextagError(f"env config:rsi_bank_fraction: expected a share in [0, 1], found {self.rsi_bank_fraction}")
+        if self.rsi_bank_fraction > 0 and self.augment.enabled:
+            raise DextagError("env config:rsi_bank_fraction: expected augmentation off (a banked state is not "
+                              "augmented), found augmentation on")
 
 
 def build_backend(cfg: TrackingEnvConfig):
@@ -168,6 +179,8 @@ class TrackingEnv(VecEnv):
         self.spec = obs_spec(cfg.variant)
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         self.future_offsets = torch.arange(1, FUTURE_FRAMES + 1, device=self.device) * FUTURE_STRIDE
+        self.bank = StateBank(cfg.rsi_bank_size, self.device) if cfg.mode == "train" and cfg.rsi_bank_fraction > 0 \
+            else None
 
         n, dev = self.num_envs, self.device
         self.max_episode_length = int(self.refs.lengths.max()) - 1
@@ -223,6 +236,10 @@ class TrackingEnv(VecEnv):
 
         self._push_history(s, action)
         self.last_action = action
+        if self.bank is not None:
+            keep = (~done & (self.episode_length_buf % self.cfg.rsi_bank_every == 0)).nonzero().squeeze(-1)
+            self.bank.add(qpos=s.qpos[keep], qvel=s.qvel[keep], ref=self.ref_idx[keep], t=self.t[keep],
+                          last_action=action[keep], history=self.history[keep])
         extras = {"time_outs": time_out, "log": self._log(terms, reasons, done)}
         done_ids = done.nonzero().squeeze(-1)
         if done_ids.numel():
@@ -273,6 +290,13 @@ class TrackingEnv(VecEnv):
         contact solver would eject it: a "speed" failure at the first step) is redrawn up to
         `rsi_retries` times; the last draw stays.
         """
+        if retries is None and self.bank is not None and len(self.bank):
+            banked = torch.rand(len(ids), generator=self.generator, device=self.device) < self.cfg.rsi_bank_fraction
+            if banked.any():
+                self._restore(ids[banked])
+                ids = ids[~banked]
+                if not ids.numel():
+                    return
         retries = self.cfg.rsi_retries if retries is None else retries
         self._place(ids)
         if self.cfg.mode == "train" and retries > 0 and self.cfg.rsi_max_penetration > 0:
@@ -280,6 +304,21 @@ class TrackingEnv(VecEnv):
             bad = ids[(dist.min(dim=-1).values < -self.cfg.rsi_max_penetration).to(ids.device)]
             if bad.numel():
                 self._reset_envs(bad, retries - 1)
+
+    def _restore(self, ids: Tensor) -> None:
+        """Start envs `ids` from states of the bank: the world, its reference and frame, and the policy's history."""
+        e = self.bank.sample(len(ids), self.generator)
+        self.ref_idx[ids], self.start[ids], self.t[ids] = e["ref"], e["t"], e["t"]
+        self.episode_length_buf[ids] = 0
+        self.aug.assign(ids, aug_lib.identity(len(ids), self.pivot, self.device))
+        self.arm_offset[ids] = 0.0
+        qpos = torch.zeros(self.num_envs, e["qpos"].shape[1], device=self.device)
+        qvel = torch.zeros(self.num_envs, e["qvel"].shape[1], device=self.device)
+        qpos[ids], qvel[ids] = e["qpos"], e["qvel"]
+        mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        mask[ids] = True
+        self.backend.reset(mask, SimpleNamespace(qpos=qpos, qvel=qvel))
+        self.last_action[ids], self.history[ids] = e["last_action"], e["history"]
 
     def _place(self, ids: Tensor) -> None:
         """Draw a reference, start frame and augmentation for `ids` and put the worlds there."""

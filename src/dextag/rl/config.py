@@ -89,6 +89,7 @@ class TrainConfig:
     env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
     action_mode: str = "absolute"  # env actions: absolute joint targets (paper) | residual on the reference joints
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
+    bank_fraction: float = 0.0  # share started from states the policy reached itself (`envs.state_bank`)
     augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off; see envs.augment)
     reward_scale: float = 0.1  # env reward x this for the learner: per-step rewards ~0.5, returns O(10)
     init_from: str | None = None  # run (or checkpoint) whose actor + critic weights start this run; fresh optimiser
@@ -116,6 +117,11 @@ class TrainConfig:
             raise DextagError(f"--augment-scale: expected >= 0, found {self.augment_scale}")
         if self.action_mode not in ("absolute", "residual"):
             raise DextagError(f"--action-mode: expected absolute or residual, found {self.action_mode!r}")
+        if not 0.0 <= self.bank_fraction <= 1.0:
+            raise DextagError(f"--bank-fraction: expected a share in [0, 1], found {self.bank_fraction}")
+        if self.bank_fraction > 0 and self.augment_scale > 0:
+            raise DextagError("--bank-fraction: expected --augment-scale 0 (a banked state is not augmented), "
+                              f"found {self.augment_scale}")
         self.resolved_budget()
 
 

@@ -72,6 +72,7 @@ def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None,
                                 seed=cfg.seed if seed is None else seed, device=cfg.device, print_spec=False,
                                 student=student, action_mode="absolute" if student else cfg.action_mode,
                                 backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
+                                rsi_bank_fraction=cfg.bank_fraction if not student else 0.0,
                                 reward_scale=cfg.reward_scale, terminations=limits,
                                 augment=AugmentConfig().scaled(cfg.augment_scale))
     return TrackingEnv(env_cfg, refs)
