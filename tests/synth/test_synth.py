@@ -265,3 +265,24 @@ def test_word_tip_path_writes_the_font_letters():
     u = np.clip(((p - a) * (b - a)).sum(-1) / np.maximum(((b - a) ** 2).sum(-1), 1e-12), 0, 1)
     dist = np.linalg.norm(p - (a + u[..., None] * (b - a)), axis=-1).min(1)
     assert dist.max() < 1e-6
+
+
+def test_same_plan_variants_share_the_demo_up_to_what_they_write(tmp_path):
+    """`same_plan`: two demos replay one plan (same demonstrator, pen placement, pickup, grasps) and write
+    different words; approach and pickup are the same (to the device clocks' jitter, whose draws shift
+    with the demo's length: < 1 mm where the pen moves fast)."""
+    from dextag.data.store import open_dataset
+    from dextag.synth.generate import SynthConfig, synthesize_dataset
+
+    cfg = SynthConfig(physics=False, write_letters=2, same_plan=(3, 0))
+    synthesize_dataset("pen", 2, "clean", 5, tmp_path / "v.h5", tmp_path / "raw", cfg, progress=False)
+    a, b = open_dataset(tmp_path / "v.h5")
+    first_write = int(np.flatnonzero(a.phase == 4)[0])
+    assert first_write == int(np.flatnonzero(b.phase == 4)[0])
+    lifted = int(np.flatnonzero(a.phase == 2)[-1])  # the end of the pickup (the reorientation heads for the word)
+    assert lifted == int(np.flatnonzero(b.phase == 2)[-1])
+    np.testing.assert_allclose(a.object_pos[:lifted], b.object_pos[:lifted], atol=1e-3)
+    np.testing.assert_allclose(a.wrist_pos[:lifted], b.wrist_pos[:lifted], atol=1e-3)
+    wa, wb = a.object_pos[a.phase == 4], b.object_pos[b.phase == 4]
+    n = min(len(wa), len(wb))
+    assert np.abs(wa[:n] - wb[:n]).max() > 0.01  # different words

@@ -41,6 +41,9 @@ class SynthArgs:
     """plans drawn per demo until one keeps the simulated object within the paper limits of the plan"""
     write_letters: int = SynthConfig.write_letters
     """pen demos write a word of this many random capitals with the `dextag traj pen` font (0: 2-4 random strokes)"""
+    same_plan: tuple[int, int] | None = None
+    """DEMO ATTEMPT: every demo replays the plan of that demo index and attempt (see its .draw.json) and writes its
+    own word: variants of one demonstration that differ only in what they write (needs --write-letters)"""
     workers: int = 1
     """processes drawing demos in parallel (the files do not depend on it)"""
 
@@ -58,9 +61,13 @@ def main(argv: list[str]) -> int:
     if args.write_letters < 0 or (args.write_letters and args.object != "pen"):
         raise DextagError(f"--write-letters: expected 0, or a positive count for --object pen, found {args.write_letters}"
                           f" for {args.object}")
+    if args.same_plan is not None and (not args.write_letters or min(args.same_plan) < 0):
+        raise DextagError(f"--same-plan: expected a demo index and attempt >= 0 with --write-letters, found "
+                          f"{args.same_plan} with --write-letters {args.write_letters}")
     raw = args.raw_dir or args.out.with_suffix(".raw")
     cfg = SynthConfig(demonstrators=args.demonstrators, fmt=args.format, physics=args.physics,
-                      max_attempts=args.max_attempts, write_letters=args.write_letters)
+                      max_attempts=args.max_attempts, write_letters=args.write_letters,
+                      same_plan=args.same_plan)
     summary = synthesize_dataset(args.object, args.n, args.noise, args.seed, args.out, raw, cfg, workers=args.workers)
     resolved = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                 "config": dataclasses.asdict(cfg), "summary": summary}

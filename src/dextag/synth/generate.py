@@ -77,6 +77,8 @@ class SynthConfig:
     sim: ReplayConfig = field(default_factory=ReplayConfig)  # the physics (same as the consistency replay)
     write_letters: int = 0  # > 0: pen demos write a word of this many random capitals (`dextag traj`'s font);
     # 0: 2-4 random strokes
+    same_plan: tuple[int, int] | None = None  # (demo index, attempt): every demo replays that one plan and writes
+    # its own word (drawn from [seed, k, WORD_STREAM]); one attempt each, kept whatever the physics does
 
 
 def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -225,6 +227,9 @@ class DemoDraw:
     rejections: list[str]  # why each earlier (and, if not accepted, the last) attempt failed
 
 
+WORD_STREAM = 7919  # the third seed word of a `same_plan` demo's word generator
+
+
 def plan_rng(seed: int, k: int, attempt: int) -> np.random.Generator:
     """Attempt 0 keeps the historic [seed, k] stream (same plans as the kinematic generator)."""
     return np.random.default_rng([seed, k] if attempt == 0 else [seed, k, attempt])
@@ -234,14 +239,16 @@ def draw_demo(seed: int, k: int, hands: list[HumanHand], geoms: list[HandGeometr
               obj: ObjectGeom, cfg: SynthConfig) -> DemoDraw:
     """Plan demo k, and (physics on) redraw until the plan holds in physics."""
     rejections: list[str] = []
-    attempts = cfg.max_attempts if cfg.physics else 1
-    for attempt in range(attempts):
-        rng = plan_rng(seed, k, attempt)
+    plans = [(k, a) for a in range(cfg.max_attempts if cfg.physics else 1)] if cfg.same_plan is None \
+        else [tuple(cfg.same_plan)]
+    word_rng = None if cfg.same_plan is None else np.random.default_rng([seed, k, WORD_STREAM])
+    for attempt, (plan_k, plan_attempt) in enumerate(plans):
+        rng = plan_rng(seed, plan_k, plan_attempt)
         who = int(rng.integers(cfg.demonstrators))
-        motion = DemoScripter(hands[who], obj, cfg.fps, rng, cfg.write_letters).build()
+        motion = DemoScripter(hands[who], obj, cfg.fps, rng, cfg.write_letters, word_rng).build()
         share, why = 1.0, None
         if cfg.physics:
-            last = attempt == attempts - 1  # the last plan is kept even if it fails: simulate all of it
+            last = attempt == len(plans) - 1  # the last plan is kept even if it fails: simulate all of it
             motion, on_plan = simulate_plan(motion, hands[who], geoms[who], obj, cfg, stop_early=not last)
             share = on_plan.share_within
             if not on_plan.passed and not last:  # the first rule of `rejection`; no truth needed to reject

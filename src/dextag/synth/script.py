@@ -135,9 +135,11 @@ def _interp_on_handle(obj: ObjectGeom, p1: Tensor, p2: Tensor, u: np.ndarray) ->
 class DemoScripter:
     """Builds a `TrueMotion` for one demo of `obj` with `hand`; all randomness from `rng`."""
 
-    def __init__(self, hand: HumanHand, obj: ObjectGeom, fps: float, rng: np.random.Generator, write_letters: int = 0):
+    def __init__(self, hand: HumanHand, obj: ObjectGeom, fps: float, rng: np.random.Generator, write_letters: int = 0,
+                 word_rng: np.random.Generator | None = None):
         self.hand, self.obj, self.fps, self.rng = hand, obj, fps, rng
         self.write_letters = write_letters  # > 0: a writing demo writes a word of this many random letters
+        self.word_rng = word_rng  # draws the word and its placement (default: rng); its own stream keeps the plan
         self.geom = HandGeometry.of(hand)
         self.plan = PLANS[obj.name]
         self.samples = obj.cached_samples()
@@ -399,7 +401,7 @@ class DemoScripter:
         from dextag.traj.path import sample_segments
         from dextag.traj.pen import PenWritingConfig, text_tip_path, writing_segments
 
-        rng = self.rng
+        rng = self.word_rng or self.rng
         letters = "".join(rng.choice(list("ABCDEFGHIJKLMNOPQRSTUVWXYZ"), self.write_letters))
         origin = (float(w_pos0[0]) + rng.uniform(-0.02, 0.02), float(w_pos0[1]) + rng.uniform(-0.04, 0.02))
         cfg = PenWritingConfig(text=letters, origin=origin, letter_height=rng.uniform(0.03, 0.04), yaw=direction,
