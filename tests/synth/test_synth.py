@@ -203,6 +203,11 @@ def test_synth_cli_rejects_bad_input(tmp_path, capsys):
     assert not (tmp_path / "x.h5").exists()
     assert dextag(["data", "synth", "--n", "2", "--workers", "0", "--out", str(tmp_path / "x.h5")]) == 2
     assert "--workers: expected >= 1" in capsys.readouterr().err
+    assert dextag(["data", "synth", "--object", "hammer", "--write-letters", "3", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "--write-letters: expected 0, or a positive count for --object pen" in capsys.readouterr().err
+    assert dextag(["data", "synth", "--same-plan", "1", "0", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "--same-plan: expected a demo index and attempt >= 0 with --write-letters" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
 
 
 def test_pickup_grasp_on_the_table_keeps_the_pads_above_it():
