@@ -131,11 +131,16 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         poses = [robot.object_pose()]
         frames: list[np.ndarray] = []
         renderer = _renderer(model) if (cfg.video is not None and k == 0) else None
+        ink = None if target.pen_down is None else WritingView(target)
 
         def on_step(step, _state):
             poses.append(robot.object_pose())
+            if ink is not None:
+                ink.write(*poses[-1])
             if renderer is not None and step % cfg.video_every == 0:
-                renderer.update_scene(robot.data, camera="overview")
+                renderer.update_scene(robot.data, camera="overview" if ink is None else ink.camera)
+                if ink is not None:
+                    ink.draw(renderer.scene)
                 frames.append(renderer.render())
 
         loop = ControlLoop(robot, policy, obs, SafetyLimits.default(cfg.velocity_scale), cfg.loop, cloud=cloud,
@@ -159,7 +164,52 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
 def _renderer(model):
     import mujoco
 
-    return mujoco.Renderer(model, 240, 320)
+    return mujoco.Renderer(model, 360, 480)
+
+
+class WritingView:
+    """The video of a writing target: a camera over the letters (looking along the letters' up direction, so
+    they read upright), the planned strokes in light grey and ink where the pen's tip touches the table."""
+
+    INK_RGBA = (0.05, 0.1, 0.6, 1.0)
+    PLAN_RGBA = (0.75, 0.75, 0.75, 0.6)
+
+    def __init__(self, target: Target, distance: float = 0.42, elevation_deg: float = -62.0, ink_tol: float = 0.004):
+        import mujoco
+
+        from dextag.traj.path import rotate_np
+
+        self.tip_local = pen_tip_local(target.object)
+        planned = target.pos + rotate_np(target.quat, np.broadcast_to(self.tip_local, target.pos.shape))
+        down = planned[target.pen_down]
+        self.plan_points = down[::3]
+        self.ink_below = float(down[:, 2].min()) + ink_tol  # tip height that leaves ink
+        self.ink: list[np.ndarray] = []
+        # the letters' baseline: the first to the last pen-down point; their up is 90 deg to its left
+        base = down[-1, :2] - down[0, :2]
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.lookat[:] = [*down[:, :2].mean(0), 0.0]
+        self.camera.distance, self.camera.elevation = distance, elevation_deg
+        self.camera.azimuth = float(np.degrees(np.arctan2(base[1], base[0]))) + 90.0
+
+    def write(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        from dextag.traj.path import rotate_np
+
+        tip = pos + rotate_np(quat, self.tip_local)
+        if tip[2] < self.ink_below and (not self.ink or np.linalg.norm(tip - self.ink[-1]) > 0.001):
+            self.ink.append(tip.copy())
+
+    def draw(self, scene) -> None:
+        import mujoco
+
+        for points, rgba, radius in ((self.plan_points, self.PLAN_RGBA, 0.0012), (self.ink, self.INK_RGBA, 0.0016)):
+            for p in points:
+                if scene.ngeom >= scene.maxgeom:
+                    return
+                mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]),
+                                    np.array([p[0], p[1], 0.0005]), np.eye(3).reshape(-1), np.asarray(rgba, np.float32))
+                scene.ngeom += 1
 
 
 def _write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
