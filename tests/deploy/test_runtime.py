@@ -285,3 +285,25 @@ def test_student_obs_builder_matches_the_env_layout():
     fut = b.build(30, s1, None)["student_future"][0]
     assert fut[-1, 0] == pytest.approx(pos[T - 1, 0])  # clamped to the last frame
     np.testing.assert_allclose(b.action_to_target(np.array([-1.0, 0.0, 1.0] + [0.0] * 24))[:3], [-1, 0, 1])
+
+
+def test_writing_view_films_the_letters_upright_and_inks_only_on_the_table():
+    import mujoco
+
+    from dextag.deploy.run import Target, WritingView, pen_tip_local, sim_scene
+
+    T = 30
+    tip = pen_tip_local("pen")
+    quat = np.tile([1.0, 0, 0, 0], (T, 1))
+    tips = np.column_stack([np.linspace(0.0, 0.1, T), np.zeros(T), np.full(T, 0.003)])  # a stroke along +x
+    down = np.ones(T, bool)
+    view = WritingView(Target("w", "pen", tips - tip, quat, 0, down))
+    assert view.camera.azimuth == pytest.approx(90.0) and view.camera.lookat[0] == pytest.approx(0.05)
+    view.write(tips[0] - tip, quat[0])  # on the table: ink
+    view.write(tips[5] - tip + [0, 0, 0.02], quat[0])  # lifted 2 cm: none
+    view.write(tips[9] - tip, quat[0])
+    assert len(view.ink) == 2
+    model = sim_scene("pen")
+    scene = mujoco.MjvScene(model, maxgeom=1000)
+    view.draw(scene)
+    assert scene.ngeom == len(view.plan_points) + 2 == 10 + 2
