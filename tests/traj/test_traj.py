@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -196,6 +198,12 @@ def test_placed_like_recovers_the_placement_of_a_planned_demo(tmp_path, capsys):
     assert got.origin == pytest.approx(src.origin, abs=1e-6)  # the first pen-down point, same text
     assert got.pickup_height == pytest.approx(0.12, abs=1e-9)
     assert got.hold_time == pytest.approx(1.5, abs=0.2) and got.transfer_time == pytest.approx(0.8, abs=0.2)
+    assert got.write_height == pytest.approx(0.0, abs=1e-9)  # the source writes on the table
+    high = to_demo(plan_pen_writing(dataclasses.replace(src, write_height=0.03), geom), "high", "pen")
+    got = placed_like(PenWritingConfig(), geom, high.object_pos, high.object_quat, high.phase, high.fps)
+    assert got.write_height == pytest.approx(0.03, abs=1e-6)
+    assert placed_like(PenWritingConfig(), geom, high.object_pos, high.object_quat, high.phase, high.fps,
+                       keep_height=False).write_height == 0.0
     # the CLI: --like FILE --like-id ID; an unknown id is a one-line error, exit 2, nothing written
     from dextag.data.store import write_dataset
 

@@ -88,7 +88,8 @@ def main(argv: list[str]) -> int:
 
             tip = lambda p, q: p + rotate_np(q, np.broadcast_to(pen_tip_local(target.object), p.shape))
             png = plot_writing(tip(target.pos, target.quat), [tip(r.object_pos, r.object_quat) for r in results],
-                               target.pen_down, 1.0 / CONTROL_DT, args.writing_png, title=f"{target.demo_id}: {args.policy.name}")
+                               target.pen_down, 1.0 / CONTROL_DT, args.writing_png,
+                               title=f"{target.demo_id}: {args.policy.name}")
             print(f"wrote {png}")
         if args.out:
             from dextag.utils.atomic import write_text_atomic

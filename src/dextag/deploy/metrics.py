@@ -76,8 +76,8 @@ def tracked_fraction(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = St
 def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, table_tol: float = 0.005) -> dict:
     """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
     written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
-    those frames with the written tip at most `table_tol` m above its planned height (on the table). Frames after a stop count
-    as missed: their error is not averaged, and `written_share` says how many were written at all."""
+    those frames with the written tip at most `table_tol` m above its planned height (on the table). Frames after a
+    stop count as missed: their error is not averaged, and `written_share` says how many were written at all."""
     from dextag.traj.path import rotate_np
 
     n = min(len(obj_pos), len(ref_pos))

@@ -169,7 +169,8 @@ def _renderer(model):
 
 class WritingView:
     """The video of a writing target: a camera over the letters (looking along the letters' up direction, so
-    they read upright), the planned strokes in light grey and ink where the pen's tip touches the table."""
+    they read upright), the planned strokes in light grey and ink (drawn on the table) where the pen's tip is
+    within `ink_tol` of the planned writing height (on the table, or `write_height` above it)."""
 
     INK_RGBA = (0.05, 0.1, 0.6, 1.0)
     PLAN_RGBA = (0.75, 0.75, 0.75, 0.6)

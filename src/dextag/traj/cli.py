@@ -24,6 +24,8 @@ class PenArgs:
     """a demo HDF5: place, lift and tilt the pen as its demo `--like-id` does (overrides those --plan fields)"""
     like_id: str | None = None
     """the demo of --like (default: its first)"""
+    like_height: bool = True
+    """with --like: write as high above the table as the demo's tip does (--no-like-height: on the table)"""
 
 
 @dataclass
@@ -69,7 +71,7 @@ def _placed_like(args: PenArgs, geom):
     d = demos.load(demo_id)
     if d.object != "pen" or d.phase is None:
         raise DextagError(f"{args.like}:{demo_id}: expected a pen demo with phases, found {d.object!r}")
-    plan = placed_like(args.plan, geom, d.object_pos, d.object_quat, d.phase, d.fps)
+    plan = placed_like(args.plan, geom, d.object_pos, d.object_quat, d.phase, d.fps, keep_height=args.like_height)
     print("placed like " + demo_id + ": " + ", ".join(
         f"{k}={v}" for k, v in dataclasses.asdict(plan).items() if v != getattr(args.plan, k)))
     return plan

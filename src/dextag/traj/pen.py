@@ -3,7 +3,8 @@
 The trajectory has the phases of a collected demonstration, so the student sees a familiar task:
 the pen lies on the table (`approach`), is lifted (`pickup`), turned tip-down about its centre (which
 keeps the pickup height) above the first stroke, then lowered to it (`reorient`), writes every stroke with
-its tip on the table (the end disc's lowest rim point `CONTACT_CLEARANCE` above it) and lifts `lift_height` between strokes (`functional`), is laid back where it started
+its tip on the table (the end disc's lowest rim point `CONTACT_CLEARANCE` above it; `write_height` above that
+to write in the air) and lifts `lift_height` between strokes (`functional`), is laid back where it started
 (`place`) and left there (`release`).
 
 Pen geometry: the tip is the point `tip_offset · pen_axis` of the object frame (pen_axis is a unit
@@ -44,6 +45,7 @@ class PenWritingConfig:
     write_speed: float = 0.03  # m/s along a stroke
     travel_speed: float = 0.06  # m/s between strokes (pen up)
     lift_height: float = 0.015  # m, tip height between strokes
+    write_height: float = 0.0  # m: the strokes this far above the table (0: on it; > 0 writes in the air)
     start_xy: tuple[float, float] = (0.0, 0.0)  # m, world xy where the pen lies at the start and end (scene default)
     start_yaw: float = 0.0  # rad, direction of pen_axis while lying (world z rotation from +x)
     pickup_height: float = 0.10  # m, tip height after the pickup lift
@@ -91,6 +93,12 @@ def rest_quat(geom: PenGeometry, yaw: float) -> np.ndarray:
     return quat_from_to(geom.pen_axis, (np.cos(yaw), np.sin(yaw), 0.0))
 
 
+def contact_height(geom: PenGeometry, tilt_deg: float) -> float:
+    """m: the tip (the axis end) height at which the end disc of a pen tilted `tilt_deg` from vertical touches the
+    table with its lowest rim point `CONTACT_CLEARANCE` above it."""
+    return geom.radius * float(np.sin(np.radians(tilt_deg))) + CONTACT_CLEARANCE
+
+
 def object_pos_from_tip(tip: np.ndarray, quat: np.ndarray, geom: PenGeometry) -> np.ndarray:
     """Object origin (…,3) m for a tip position (…,3) at orientation quat (4,)."""
     return tip - rotate_np(quat, np.asarray(geom.pen_axis, np.float64) * geom.tip_offset)
@@ -135,7 +143,7 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
     segs: list[Segment] = [Segment(rest_pos, q_rest, cfg.hold_time, "approach")]
     segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup"))
     # the tip (the axis end) as high as the tilted end disc's lowest rim point needs: 0.5 mm above the table
-    contact = np.array([0.0, 0.0, geom.radius * np.sin(np.radians(cfg.tilt_deg)) + CONTACT_CLEARANCE])
+    contact = np.array([0.0, 0.0, contact_height(geom, cfg.tilt_deg) + cfg.write_height])
     strokes = [stroke + contact for stroke in text_tip_path(cfg)]
     up = np.array([0.0, 0.0, cfg.lift_height])
     lifted = rest_pos + [0, 0, cfg.pickup_height]
@@ -162,12 +170,13 @@ def tip_positions(traj: ObjectTrajectory, geom: PenGeometry) -> np.ndarray:
 
 
 def placed_like(cfg: PenWritingConfig, geom: PenGeometry, object_pos: np.ndarray, object_quat: np.ndarray,
-                phase: np.ndarray, fps: float) -> PenWritingConfig:
+                phase: np.ndarray, fps: float, keep_height: bool = True) -> PenWritingConfig:
     """`cfg` with the pen placed, lifted and held as in a demonstration (object pose (T,3)/(T,4) wxyz, phase (T,)
     `dextag.data.demo.PHASES` indexes): where the pen lies (`start_xy`, `start_yaw`), when and how high it is
     lifted (`hold_time`, `transfer_time`, `pickup_height`), and the demo's first pen-down point, tilt and tip
-    direction (`origin`, `tilt_deg`, `yaw`). A student that has learned that demo then sees the same task up to
-    what it writes."""
+    direction (`origin`, `tilt_deg`, `yaw`), and (`keep_height`) how high above the table its tip writes
+    (`write_height`: a synthetic pen that slipped in the grasp writes in the air). A student that has learned that
+    demo then sees the same task up to what it writes."""
     from dextag.data.demo import PHASES
 
     axis = rotate_np(object_quat, np.broadcast_to(np.asarray(geom.pen_axis, np.float64), object_pos.shape))
@@ -187,7 +196,8 @@ def placed_like(cfg: PenWritingConfig, geom: PenGeometry, object_pos: np.ndarray
     placed = dataclasses_replace(cfg, yaw=yaw, tilt_deg=tilt, origin=(0.0, 0.0))
     first = text_tip_path(placed)[0][0]  # the first stroke's start with the baseline at the world origin
     return dataclasses_replace(
-        placed, origin=(float(tip[down[0], 0] - first[0]), float(tip[down[0], 1] - first[1])),
+        placed, write_height=max(float(np.median(tip[down, 2])) - contact_height(geom, tilt), 0.0) if keep_height else 0.0,
+        origin=(float(tip[down[0], 0] - first[0]), float(tip[down[0], 1] - first[1])),
         start_xy=(float(object_pos[0, 0]), float(object_pos[0, 1])),
         start_yaw=float(np.arctan2(axis[0, 1], axis[0, 0])), hold_time=max(float(lift[0]) / fps, 0.1),
         transfer_time=max(float(picking[-1] - lift[0] + 1) / fps, 0.1),

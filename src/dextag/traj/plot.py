@@ -44,7 +44,8 @@ def plot_trajectory(traj: ObjectTrajectory, path: str | Path, point: np.ndarray 
 def plot_writing(planned_tip: np.ndarray, written_tips: list[np.ndarray], pen_down: np.ndarray, fps: float,
                  path: str | Path, title: str = "") -> Path:
     """What a pen attempt wrote: top view of the planned strokes (pen-down frames) and each attempt's tip on the
-    same frames, dots where it touched the table (within 5 mm of the planned height); the tip heights over time. Tips (T,3) m, world."""
+    same frames, dots where it touched the table (within 5 mm of the planned height); the tip heights over time.
+    Tips (T,3) m, world."""
     plt = _pyplot()
     fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [1.4, 1]})
     down = np.asarray(pen_down, bool)
