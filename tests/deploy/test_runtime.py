@@ -247,6 +247,9 @@ def test_writing_error_hand_cases():
     stopped = writing_error(pos[:2], quat[:2], ref, quat, down, np.array([0.1, 0.0, 0.0]))
     assert stopped["written_share"] == 0.5 and stopped["tip_on_table_share"] == 0.5  # the missed frame is not on it
     assert writing_error(pos, quat, ref, quat, np.zeros(T, bool), np.zeros(3)) == {"pen_down_frames": 0}
+    missed = writing_error(pos, quat, ref, quat, down, np.array([0.1, 0.0, 0.0]), until=2)  # lost after frame 1
+    assert missed["written_share"] == 0.5 and missed["tip_xy_error_mean_mm"] == 5.0
+    assert writing_error(pos, quat, ref, quat, down, np.array([0.1, 0.0, 0.0]), until=1)["tip_xy_error_mean_mm"] is None
 
 
 def test_stage_table_best_of_3_and_per_attempt():

@@ -76,9 +76,10 @@ def main(argv: list[str]) -> int:
                   + (f" (stopped: {r.stopped})" if r.stopped else ""))
             if r.writing and r.writing["pen_down_frames"]:
                 w = r.writing
-                print(f"  writing: tip {w['tip_xy_error_mean_mm']} mm from the letters on average (95 %: "
-                      f"{w['tip_xy_error_p95_mm']} mm), on the table {100 * w['tip_on_table_share']:.0f} % of the "
-                      f"{w['pen_down_frames']} pen-down frames")
+                print(f"  writing: {100 * w['written_share']:.0f} % of the {w['pen_down_frames']} pen-down frames "
+                      f"before the first miss; on them the tip {w['tip_xy_error_mean_mm']} mm from the letters on "
+                      f"average (95 %: {w['tip_xy_error_p95_mm']} mm), at the planned height "
+                      f"{100 * w['tip_on_table_share']:.0f} % of all pen-down frames")
         print(format_stage_table(table))
         if args.writing_png is not None and target.pen_down is not None:
             from dextag.constants import CONTROL_DT

@@ -61,36 +61,43 @@ def furthest_stage(obj_pos, obj_quat, ref_pos, ref_quat, functional_start: int, 
     return 3
 
 
+def first_miss(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = StageConfig()) -> int:
+    """The first frame whose object pose is outside the limits (the attempt's length if none is)."""
+    n = min(len(obj_pos), len(ref_pos))
+    if n == 0:
+        return 0
+    ok = tracking_ok(np.asarray(obj_pos)[:n], np.asarray(obj_quat)[:n], np.asarray(ref_pos)[:n],
+                     np.asarray(ref_quat)[:n], cfg)
+    return int(np.argmin(ok)) if not ok.all() else n
+
+
 def tracked_fraction(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = StageConfig()) -> float:
     """Share of the reference's frames tracked within the limits before the first frame that is not (a graded
     view of one attempt between the stages: 1.0 is the whole reference; frames after a stop count as failed)."""
-    n = min(len(obj_pos), len(ref_pos))
-    if n == 0:
-        return 0.0
-    ok = tracking_ok(np.asarray(obj_pos)[:n], np.asarray(obj_quat)[:n], np.asarray(ref_pos)[:n],
-                     np.asarray(ref_quat)[:n], cfg)
-    first_bad = int(np.argmin(ok)) if not ok.all() else n
-    return first_bad / len(ref_pos)
+    return first_miss(obj_pos, obj_quat, ref_pos, ref_quat, cfg) / len(ref_pos)
 
 
-def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, table_tol: float = 0.005) -> dict:
+def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, table_tol: float = 0.005,
+                  until: int | None = None) -> dict:
     """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
     written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
-    those frames with the written tip at most `table_tol` m above its planned height (on the table). Frames after a
-    stop count as missed: their error is not averaged, and `written_share` says how many were written at all."""
+    those frames with the written tip at most `table_tol` m above its planned height (on the table). Only frames
+    before `until` count (the first tracking miss: a dropped pen writes nothing; default: the attempt's length):
+    `written_share` says what share of the pen-down frames that is."""
     from dextag.traj.path import rotate_np
 
-    n = min(len(obj_pos), len(ref_pos))
+    n = min(len(obj_pos), len(ref_pos), len(ref_pos) if until is None else until)
     down = np.asarray(pen_down, bool)[:len(ref_pos)]
     tip = lambda p, q: np.asarray(p)[:n] + rotate_np(np.asarray(q)[:n], np.broadcast_to(tip_local, (n, 3)))
     written, planned = tip(obj_pos, obj_quat), tip(ref_pos, ref_quat)
     here = down[:n]
     if not down.any():
         return {"pen_down_frames": 0}
-    err = np.linalg.norm(written[here, :2] - planned[here, :2], axis=1) if here.any() else np.full(1, np.nan)
+    err = np.linalg.norm(written[here, :2] - planned[here, :2], axis=1)
+    mm = lambda x: round(1000 * float(x), 1) if here.any() else None
     return {"pen_down_frames": int(down.sum()), "written_share": round(float(here.sum() / down.sum()), 4),
-            "tip_xy_error_mean_mm": round(1000 * float(err.mean()), 1),
-            "tip_xy_error_p95_mm": round(1000 * float(np.percentile(err, 95)), 1),
+            "tip_xy_error_mean_mm": mm(err.mean() if here.any() else 0),
+            "tip_xy_error_p95_mm": mm(np.percentile(err, 95) if here.any() else 0),
             "tip_on_table_share": round(float((written[here, 2] - planned[here, 2] < table_tol).sum() / down.sum()), 4)}
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
-from dextag.deploy.metrics import StageConfig, furthest_stage, stage_table, tracked_fraction, writing_error
+from dextag.deploy.metrics import StageConfig, first_miss, furthest_stage, stage_table, writing_error
 from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
 from dextag.deploy.robot import PointCloud
 from dextag.deploy.safety import SafetyLimits
@@ -149,9 +149,10 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         pos = np.array([p for p, _ in poses])
         quat = np.array([q for _, q in poses])
         stage = furthest_stage(pos, quat, target.pos, target.quat, target.functional_start, stage_cfg)
-        tracked = tracked_fraction(pos, quat, target.pos, target.quat, stage_cfg)
-        writing = None if target.pen_down is None else writing_error(pos, quat, target.pos, target.quat,
-                                                                      target.pen_down, pen_tip_local(target.object))
+        until = first_miss(pos, quat, target.pos, target.quat, stage_cfg)
+        tracked = until / len(target.pos)
+        writing = None if target.pen_down is None else writing_error(
+            pos, quat, target.pos, target.quat, target.pen_down, pen_tip_local(target.object), until=until)
         results.append(AttemptResult(stage, report.steps, report.stopped, tracked, pos, quat, writing))
         if renderer is not None:
             renderer.close()

@@ -5,8 +5,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Union
+from typing import Annotated, Literal, Union
 
+import numpy as np
 import tyro
 
 from dextag.assets.objects import get_object
@@ -26,6 +27,9 @@ class PenArgs:
     """the demo of --like (default: its first)"""
     like_height: bool = True
     """with --like: write as high above the table as the demo's tip does (--no-like-height: on the table)"""
+    like_until: Literal["plan", "pickup", "reorient"] = "plan"
+    """with --like: the pen's poses up to the end of this phase are the demo's own (its fingers nudge and roll the pen
+    as they close; its reorientation turns it in the hand); the plan goes on from there (plan: all planned)"""
 
 
 @dataclass
@@ -46,8 +50,8 @@ def main(argv: list[str]) -> int:
     if isinstance(args, PenArgs):
         spec = get_object("pen")
         geom = pen_geometry(spec)
-        plan = args.plan if args.like is None else _placed_like(args, geom)
-        traj = plan_pen_writing(plan, geom)
+        plan, pickup = (args.plan, None) if args.like is None else _placed_like(args, geom)
+        traj = plan_pen_writing(plan, geom, pickup)
         point, name, demo_id = tip_positions(traj, geom), "pen", f"write_{plan.text.replace(' ', '_')}"
     else:
         spec = get_object("hammer")
@@ -74,4 +78,13 @@ def _placed_like(args: PenArgs, geom):
     plan = placed_like(args.plan, geom, d.object_pos, d.object_quat, d.phase, d.fps, keep_height=args.like_height)
     print("placed like " + demo_id + ": " + ", ".join(
         f"{k}={v}" for k, v in dataclasses.asdict(plan).items() if v != getattr(args.plan, k)))
-    return plan
+    pickup = None
+    if args.like_until != "plan":
+        from dextag.data.demo import PHASES
+        from dextag.traj.path import ObjectTrajectory
+
+        end = int(np.flatnonzero(d.phase == PHASES.index(args.like_until))[-1]) + 1
+        names = [PHASES[p] if PHASES[p] in ObjectTrajectory.PHASES else "approach" for p in d.phase[:end]]
+        pickup = (d.object_pos[:end], d.object_quat[:end], np.array([ObjectTrajectory.PHASES.index(n) for n in names]))
+        print(f"the demo's poses through its {args.like_until}: {end} frames")
+    return plan, pickup

@@ -74,16 +74,17 @@ def text_tip_path(cfg: PenWritingConfig) -> list[np.ndarray]:
     return out
 
 
-def writing_quat(geom: PenGeometry, cfg: PenWritingConfig) -> np.ndarray:
+def writing_quat(geom: PenGeometry, cfg: PenWritingConfig, q_from: np.ndarray | None = None) -> np.ndarray:
     """Object orientation while writing: pen_axis points down, tilted by tilt_deg (top leans back), reached
     from the resting pen by the smallest rotation: no twist about the pen's own axis, which a hand holding the
     pen would have to make and the tracking limits ignore (measured: a 99 deg turn with the twist vs 80 deg
-    without, for a pen lying across the reach; the demonstrations make the 80 deg one)."""
+    without, for a pen lying across the reach; the demonstrations make the 80 deg one). `q_from`: the orientation
+    the turn starts from (default: the resting pen)."""
     down = quat_from_to(geom.pen_axis, (0.0, 0.0, -1.0))
     baseline = np.array([np.cos(cfg.yaw), np.sin(cfg.yaw), 0.0])
     side = np.cross(baseline, (0.0, 0.0, 1.0))  # tilting about this axis swings the tip forward
     tilted = quat_mul_np(axis_angle_quat(side * np.radians(cfg.tilt_deg)), down)
-    q_rest = rest_quat(geom, cfg.start_yaw)
+    q_rest = rest_quat(geom, cfg.start_yaw) if q_from is None else np.asarray(q_from, np.float64)
     axis = np.asarray(geom.pen_axis, np.float64)
     return quat_mul_np(quat_from_to(rotate_np(q_rest, axis), rotate_np(tilted, axis)), q_rest)
 
@@ -127,11 +128,21 @@ def writing_segments(strokes: list[np.ndarray], cfg: PenWritingConfig, pose, qua
     return segs
 
 
-def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -> ObjectTrajectory:
-    """The whole writing trajectory sampled at cfg.fps. `pen_down` marks frames with the tip on the table."""
+def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry(),
+                     pickup: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> ObjectTrajectory:
+    """The whole writing trajectory sampled at cfg.fps. `pen_down` marks frames with the tip on the table.
+
+    `pickup` = (pos (P,3), quat (P,4), phase (P,) `ObjectTrajectory.PHASES` indexes): the pen's poses from the start
+    through its lift, e.g. a demonstration's (where the closing fingers nudge and roll the pen before it rises,
+    which a student trained on it expects to see); the plan goes on from the last of them. If they go on through a
+    reorientation (the last phase is `reorient`), the pen writes in the orientation they end in, from there."""
     q_rest = rest_quat(geom, cfg.start_yaw)
-    q_write = writing_quat(geom, cfg)
     rest_pos = np.array([*cfg.start_xy, geom.radius])
+    if pickup is not None:
+        rest_pos, q_rest = np.asarray(pickup[0][0], np.float64), np.asarray(pickup[1][0], np.float64)
+    q_lifted = q_rest if pickup is None else np.asarray(pickup[1][-1], np.float64)
+    turned = pickup is not None and ObjectTrajectory.PHASES[int(pickup[2][-1])] == "reorient"
+    q_write = q_lifted if turned else writing_quat(geom, cfg, q_lifted)
 
     def at(tip, q):
         return object_pos_from_tip(np.asarray(tip, np.float64), q, geom)
@@ -140,17 +151,19 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
         dur = max(cfg.transfer_time, float(np.linalg.norm(end - start)) / cfg.transfer_speed)
         return Segment(end, q_write if phase == "reorient" else q_rest, dur, phase)
 
-    segs: list[Segment] = [Segment(rest_pos, q_rest, cfg.hold_time, "approach")]
-    segs.append(Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup"))
+    segs: list[Segment] = [] if pickup is not None else [
+        Segment(rest_pos, q_rest, cfg.hold_time, "approach"),
+        Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup")]
     # the tip (the axis end) as high as the tilted end disc's lowest rim point needs: 0.5 mm above the table
     contact = np.array([0.0, 0.0, contact_height(geom, cfg.tilt_deg) + cfg.write_height])
     strokes = [stroke + contact for stroke in text_tip_path(cfg)]
     up = np.array([0.0, 0.0, cfg.lift_height])
-    lifted = rest_pos + [0, 0, cfg.pickup_height]
+    lifted = rest_pos + [0, 0, cfg.pickup_height] if pickup is None else np.asarray(pickup[0][-1], np.float64)
     # the pen turns about its centre, where the fingers hold it (as in the demonstrations), not about its tip:
     # the centre keeps the pickup height over the first stroke, then the pen comes down to it
     write_start = at(strokes[0][0] + up, q_write)
-    segs.append(transfer(lifted, np.array([*write_start[:2], max(write_start[2], lifted[2])]), "reorient"))
+    if not turned:
+        segs.append(transfer(lifted, np.array([*write_start[:2], max(write_start[2], lifted[2])]), "reorient"))
     segs.append(Segment(write_start, q_write, cfg.transfer_time / 2, "reorient"))
     segs += writing_segments(strokes, cfg, lambda tip: at(tip, q_write), q_write)
     prev = strokes[-1][-1] + up
@@ -159,8 +172,16 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry()) -
     segs.append(transfer(raised, lifted, "place"))
     segs.append(Segment(rest_pos, q_rest, cfg.transfer_time, "place"))
     segs.append(Segment(rest_pos, q_rest, cfg.hold_time, "release"))
-    params = {"config": asdict(cfg), "geometry": asdict(geom)}
-    return sample_segments(rest_pos, q_rest, segs, cfg.fps, "pen_writing", params)
+    params = {"config": asdict(cfg), "geometry": asdict(geom), "pickup_frames": 0 if pickup is None else len(pickup[0])}
+    if pickup is None:
+        return sample_segments(rest_pos, q_rest, segs, cfg.fps, "pen_writing", params)
+    rest = sample_segments(lifted, q_lifted, segs, cfg.fps, "pen_writing", params)
+    n = len(pickup[0]) - 1  # the plan's first frame is the pickup's last
+    join = lambda a, b: np.concatenate([np.asarray(a)[:n], b])
+    return dataclasses_replace(rest, t=np.arange(n + len(rest)) / cfg.fps, object_pos=join(pickup[0], rest.object_pos),
+                               object_quat=join(pickup[1], rest.object_quat),
+                               phase=join(np.asarray(pickup[2], np.int8), rest.phase),
+                               pen_down=join(np.zeros(n, bool), rest.pen_down))
 
 
 def tip_positions(traj: ObjectTrajectory, geom: PenGeometry) -> np.ndarray:

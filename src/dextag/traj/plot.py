@@ -57,7 +57,10 @@ def plot_writing(planned_tip: np.ndarray, written_tips: list[np.ndarray], pen_do
                    label=f"attempt {k + 1}, same frames")
         ax_xy.plot(tip[:n][on, 0], tip[:n][on, 1], ".", color=f"C{k + 1}", ms=2.5)
         ax_z.plot(np.arange(n) / fps, 1000 * tip[:n, 2], color=f"C{k + 1}", lw=0.8, label=f"attempt {k + 1}")
-    ax_xy.set_aspect("equal", adjustable="datalim")
+    lo, hi = planned_tip[down, :2].min(0) - 0.03, planned_tip[down, :2].max(0) + 0.03  # the letters, not a
+    ax_xy.set_xlim(lo[0], hi[0])  # dropped pen rolling away
+    ax_xy.set_ylim(lo[1], hi[1])
+    ax_xy.set_aspect("equal", adjustable="box")
     ax_xy.set_xlabel("x (m, world)")
     ax_xy.set_ylabel("y (m, world)")
     ax_xy.legend(loc="best", fontsize=8)
