@@ -139,7 +139,7 @@ def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys,
     result = json.loads(out_json.read_text())
     assert len(result["attempts"]) == 2 and result["table"]["per_attempt"]["pickup"][1] == 2
     writing = result["attempts"][0]["writing"]  # a writing target: the tip against the letters
-    assert writing["pen_down_frames"] > 0 and writing["tip_xy_error_mean_mm"] > 0 and "writing: tip" in text
+    assert writing["pen_down_frames"] > 0 and 0 <= writing["written_share"] <= 1 and "  writing: " in text
     assert (tmp_path / "w.png").stat().st_size > 1000
 
 
