@@ -81,7 +81,7 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
                   until: int | None = None) -> dict:
     """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
     written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
-    those frames with the written tip at most `table_tol` m above its planned height (on the table). Only frames
+    those frames with the written tip within `table_tol` m of its planned height (on the table, or above it). Only frames
     before `until` count (the first tracking miss: a dropped pen writes nothing; default: the attempt's length):
     `written_share` says what share of the pen-down frames that is."""
     from dextag.traj.path import rotate_np
@@ -98,7 +98,8 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
     return {"pen_down_frames": int(down.sum()), "written_share": round(float(here.sum() / down.sum()), 4),
             "tip_xy_error_mean_mm": mm(err.mean() if here.any() else 0),
             "tip_xy_error_p95_mm": mm(np.percentile(err, 95) if here.any() else 0),
-            "tip_on_table_share": round(float((written[here, 2] - planned[here, 2] < table_tol).sum() / down.sum()), 4)}
+            "tip_on_table_share": round(float((np.abs(written[here, 2] - planned[here, 2]) < table_tol).sum() / down.sum()),
+                                          4)}
 
 
 def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:

@@ -52,7 +52,7 @@ def plot_writing(planned_tip: np.ndarray, written_tips: list[np.ndarray], pen_do
     ax_xy.plot(*np.where(down[:, None], planned_tip[:, :2], np.nan).T, "-", color="C0", lw=2.5, label="planned")
     for k, tip in enumerate(written_tips):
         n = min(len(tip), len(down))
-        on = down[:n] & (tip[:n, 2] - planned_tip[:n, 2] < 0.005)
+        on = down[:n] & (np.abs(tip[:n, 2] - planned_tip[:n, 2]) < 0.005)
         ax_xy.plot(*np.where(down[:n, None], tip[:n, :2], np.nan).T, "-", color=f"C{k + 1}", lw=0.8,
                    label=f"attempt {k + 1}, same frames")
         ax_xy.plot(tip[:n][on, 0], tip[:n][on, 1], ".", color=f"C{k + 1}", ms=2.5)
