@@ -266,7 +266,7 @@ def test_stage_table_best_of_3_and_per_attempt():
 def test_student_obs_builder_matches_the_env_layout():
     T = 40
     pos = np.stack([np.arange(T) * 0.01, np.zeros(T), np.zeros(T)], axis=1)
-    quat = np.tile([1.0, 0, 0, 0], (T, 1))
+    quat = np.tile([0.0, 0, 1.0, 0], (T, 1))  # 180 deg about y: the pen's tip axis (+x) points down... (-x)
     low, high = -np.ones(N_JOINTS), np.ones(N_JOINTS)
     b = StudentObsBuilder(pos, quat, low, high)
     s0 = RobotState(np.full(N_JOINTS, 0.5), np.zeros(N_JOINTS), 0.0, np.array([0.1, 0, 0]), np.array([1.0, 0, 0, 0]))
@@ -296,14 +296,15 @@ def test_writing_view_films_the_letters_upright_and_inks_only_on_the_table():
     from dextag.deploy.run import Target, WritingView, pen_tip_local, sim_scene
 
     T = 30
-    tip = pen_tip_local("pen")
-    quat = np.tile([1.0, 0, 0, 0], (T, 1))
+    s = np.sqrt(0.5)
+    quat = np.tile([s, 0, s, 0], (T, 1))  # 90 deg about y: the pen's tip axis (object +x) points down
+    tip = np.array([0.0, 0.0, -np.linalg.norm(pen_tip_local("pen"))])  # the tip from the origin, world
     tips = np.column_stack([np.linspace(0.0, 0.1, T), np.zeros(T), np.full(T, 0.003)])  # a stroke along +x
-    down = np.ones(T, bool)
-    view = WritingView(Target("w", "pen", tips - tip, quat, 0, down))
+    view = WritingView(Target("w", "pen", tips - tip, quat, 0, np.ones(T, bool)))
     assert view.camera.azimuth == pytest.approx(90.0) and view.camera.lookat[0] == pytest.approx(0.05)
-    view.write(tips[0] - tip, quat[0])  # on the table: ink
+    view.write(tips[0] - tip, quat[0])  # on the table, pointing down: ink
     view.write(tips[5] - tip + [0, 0, 0.02], quat[0])  # lifted 2 cm: none
+    view.write(tips[7] - tip, np.array([1.0, 0, 0, 0]))  # lying flat: none
     view.write(tips[9] - tip, quat[0])
     assert len(view.ink) == 2
     model = sim_scene("pen")

@@ -74,7 +74,9 @@ def main(argv: list[str]) -> int:
             print(f"attempt {i + 1}: furthest stage {reached} after {r.steps} steps, {100 * r.tracked:.1f} % of the"
                   " trajectory tracked"
                   + (f" (stopped: {r.stopped})" if r.stopped else ""))
-            if r.writing and r.writing["pen_down_frames"]:
+            if r.writing and r.writing["pen_down_frames"] and r.writing["tip_xy_error_mean_mm"] is None:
+                print(f"  writing: none of the {r.writing['pen_down_frames']} pen-down frames before the first miss")
+            elif r.writing and r.writing["pen_down_frames"]:
                 w = r.writing
                 print(f"  writing: {100 * w['written_share']:.0f} % of the {w['pen_down_frames']} pen-down frames "
                       f"before the first miss; on them the tip {w['tip_xy_error_mean_mm']} mm from the letters on "

@@ -170,8 +170,8 @@ def _renderer(model):
 
 class WritingView:
     """The video of a writing target: a camera over the letters (looking along the letters' up direction, so
-    they read upright), the planned strokes in light grey and ink (drawn on the table) where the pen's tip is
-    within `ink_tol` of the planned writing height (on the table, or `write_height` above it)."""
+    they read upright), the planned strokes in light grey and ink (drawn on the table) where the pen points down
+    with its tip within `ink_tol` of the planned writing height (on the table, or `write_height` above it)."""
 
     INK_RGBA = (0.05, 0.1, 0.6, 1.0)
     PLAN_RGBA = (0.75, 0.75, 0.75, 0.6)
@@ -185,7 +185,7 @@ class WritingView:
         planned = target.pos + rotate_np(target.quat, np.broadcast_to(self.tip_local, target.pos.shape))
         down = planned[target.pen_down]
         self.plan_points = down[::3]
-        self.ink_below = float(down[:, 2].min()) + ink_tol  # tip height that leaves ink
+        self.write_z, self.ink_tol = float(np.median(down[:, 2])), ink_tol  # the tip height that leaves ink
         self.ink: list[np.ndarray] = []
         # the letters' baseline: the first to the last pen-down point; their up is 90 deg to its left
         base = down[-1, :2] - down[0, :2]
@@ -199,7 +199,9 @@ class WritingView:
         from dextag.traj.path import rotate_np
 
         tip = pos + rotate_np(quat, self.tip_local)
-        if tip[2] < self.ink_below and (not self.ink or np.linalg.norm(tip - self.ink[-1]) > 0.001):
+        tip_down = rotate_np(quat, self.tip_local)[2] < -0.5 * np.linalg.norm(self.tip_local)  # not a pen lying flat
+        at_height = abs(tip[2] - self.write_z) < self.ink_tol
+        if tip_down and at_height and (not self.ink or np.linalg.norm(tip - self.ink[-1]) > 0.001):
             self.ink.append(tip.copy())
 
     def draw(self, scene) -> None:
