@@ -117,3 +117,15 @@ def test_weighted_sum_skips_zero_weights_and_aggregates():
     agg = R.obj_hand_aggregates(terms)
     assert agg["Obj"].item() == pytest.approx(0.75)
     assert agg["Hand"].item() == pytest.approx(1.75)
+
+
+def test_tool_point_tracks_the_tip_hand_computed():
+    point = torch.tensor([0.1, 0.0, 0.0])  # the tip 10 cm along the object's x axis
+    ident = torch.tensor([[1.0, 0.0, 0.0, 0.0]])
+    zero = torch.zeros(1, 3)
+    # shifted 1 cm: exp(-100 * 0.01) = e^-1
+    assert float(R.tool_point(zero, ident, torch.tensor([[0.01, 0.0, 0.0]]), ident, point)) == pytest.approx(math.exp(-1))
+    # turned 180 deg about z at the same origin: the tips are 0.2 m apart, exp(-20)
+    turned = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
+    assert float(R.tool_point(zero, ident, zero, turned, point)) == pytest.approx(math.exp(-20), rel=1e-4)
+    assert R.RewardWeights().tool_point == 0.0  # off in the paper's reward

@@ -308,3 +308,14 @@ def test_banked_starts_restore_a_state_the_policy_reached(make_env, hold_refs):
     torch.testing.assert_close(env.backend.state().qpos[2], q_banked, atol=1e-5, rtol=0)
     with pytest.raises(DextagError, match="augmentation off"):
         make_env(hold_refs(m=1, length=40), num_envs=2, rsi_bank_fraction=0.5, augment=AugmentConfig())
+
+
+def test_tool_point_reward_is_logged_when_weighted(make_env, hold_refs):
+    from dextag.envs.rewards import RewardWeights
+
+    env = make_env(hold_refs(m=1, length=20), num_envs=2, mode="eval", rewards=RewardWeights(tool_point=1.0))
+    env.step(reference_action(env))
+    assert "tool_point" in env.last_reward_terms and float(env.last_reward_terms["tool_point"].min()) > 0.9
+    plain = make_env(hold_refs(m=1, length=20), num_envs=2, mode="eval")
+    plain.step(reference_action(plain))
+    assert "tool_point" not in plain.last_reward_terms

@@ -67,6 +67,17 @@ def object_pos(pos: Tensor, ref: Tensor, scale: float = 80.0) -> Tensor:
     return exp_kernel(position_error(pos, ref), scale)
 
 
+def tool_point(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tensor, point: Tensor,
+               scale: float = 100.0) -> Tensor:
+    """exp(-scale |x - x_ref|) for the tool's functional point (the pen's tip): `point` (3,) m in the object frame,
+    object poses (N,3)/(N,4) wxyz. The object terms let a long tool turn by tens of degrees, which moves its tip by
+    centimetres (a pen teacher within the paper's limits wrote 25-38 mm off its words). Returns (N,)."""
+    from dextag.geometry import quat_apply
+
+    p = point.to(pos).expand_as(pos)
+    return exp_kernel(position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p)), scale)
+
+
 def object_rot_error(quat: Tensor, ref: Tensor, symmetry_axis: Tensor | None = None) -> Tensor:
     """Rotation error (N,) rad; with a body-frame `symmetry_axis` (3,), rotation about it is ignored."""
     if symmetry_axis is None:
@@ -152,6 +163,7 @@ class RewardWeights:
     hand_joints: float = 0.5
     object_pos: float = 2.0
     object_rot: float = 1.0
+    tool_point: float = 0.0  # off in the paper's reward; > 0 for tasks judged at the tool's tip (writing)
     tactile_prox: float = 0.3  # r_prox sums 5 gated fingers: at most 1.5
     tactile_sim: float = 1.0
     action_rate: float = -0.01

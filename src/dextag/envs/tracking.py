@@ -126,6 +126,17 @@ def build_backend(cfg: TrackingEnvConfig):
     return backend, sim_model, obj
 
 
+def functional_point(object_name: str):
+    """(3,) m, object frame: the point a tool does its job with (the pen's writing tip, `traj.io.pen_geometry`)."""
+    from dextag.assets.objects import get_object
+    from dextag.traj.io import pen_geometry
+
+    if object_name != "pen":
+        raise DextagError(f"rewards:tool_point: expected the pen (its tip), found {object_name!r}")
+    geom = pen_geometry(get_object(object_name))
+    return [a * geom.tip_offset for a in geom.pen_axis]
+
+
 def build_tactile_sensor(obj, hand_body_names, device):
     """The SDF tactile sensor on the packaged sample points (`dextag.tactile.points`)."""
     from dextag.tactile.sensor import TactileSensor
@@ -174,6 +185,8 @@ class TrackingEnv(VecEnv):
         self.pivot = torch.zeros(3, device=self.device) if pivot is None else torch.as_tensor(
             pivot, dtype=torch.float32, device=self.device)
         self.weights = R.variant_weights(cfg.rewards, cfg.variant)
+        self.tool_point = torch.as_tensor(functional_point(cfg.object), dtype=torch.float32, device=self.device) \
+            if self.weights.tool_point != 0 else None
         self.residual_scales = residual_scales(cfg).to(self.device)
         self.limits = dataclasses.replace(cfg.terminations, student=cfg.student or cfg.terminations.student)
         self.spec = obs_spec(cfg.variant)
@@ -434,6 +447,9 @@ class TrackingEnv(VecEnv):
             "object_pos": R.object_pos(s.object_pos, tg["object_pos"]),
             "object_rot": R.object_rot(s.object_quat, tg["object_quat"], self.symmetry_axis),
         }
+        if self.weights.tool_point != 0:
+            terms["tool_point"] = R.tool_point(s.object_pos, s.object_quat, tg["object_pos"], tg["object_quat"],
+                                               self.tool_point)
         terms.update(R.tactile_terms(self.cfg.variant, s.fingertip_dist, tac.reshape(-1, 24, 32),
                                      tg["tactile"].reshape(-1, 24, 32), tg.get("fingertip_dist")))
         terms["action_rate"] = R.action_rate(action, self.last_action)

@@ -51,6 +51,7 @@ def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None,
     `student=True`: the distillation env of the same task: object-only terminations and absolute actions
     (the student has no reference joints to add a residual to); `refs_path`/`seed` override the run's."""
     from dextag.envs.augment import AugmentConfig
+    from dextag.envs.rewards import RewardWeights
     from dextag.envs.reference import ReferenceSet
     from dextag.envs.terminations import TerminationLimits
     from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
@@ -73,6 +74,7 @@ def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None,
                                 student=student, action_mode="absolute" if student else cfg.action_mode,
                                 backend=backend, rsi_frame0_fraction=cfg.frame0_fraction,
                                 rsi_bank_fraction=cfg.bank_fraction if not student else 0.0,
+                                rewards=RewardWeights(tool_point=cfg.tool_point_weight),
                                 reward_scale=cfg.reward_scale, terminations=limits,
                                 augment=AugmentConfig().scaled(cfg.augment_scale))
     return TrackingEnv(env_cfg, refs)
