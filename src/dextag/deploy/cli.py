@@ -85,7 +85,7 @@ def main(argv: list[str]) -> int:
         print(format_stage_table(table))
         if args.writing_png is not None and target.pen_down is not None:
             from dextag.constants import CONTROL_DT
-            from dextag.deploy.run import pen_tip_local
+            from dextag.traj.io import pen_tip_local
             from dextag.traj.path import rotate_np
             from dextag.traj.plot import plot_writing
 

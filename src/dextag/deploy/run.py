@@ -14,6 +14,7 @@ from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
 from dextag.deploy.robot import PointCloud
 from dextag.deploy.safety import SafetyLimits
 from dextag.deploy.sim_robot import SimPointCloud, SimRobot, SimRobotConfig
+from dextag.traj.io import pen_tip_local
 
 
 @dataclass
@@ -90,15 +91,6 @@ def camera_from_manifest(manifest: dict):
     cfg = WristCameraConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()})
     n = next((i["shape"][1] for i in manifest["inputs"] if i["name"] == "student_points"), cfg.n_points)
     return dataclasses.replace(cfg, n_points=int(n))
-
-
-def pen_tip_local(object_name: str) -> np.ndarray:
-    """(3,) m, object frame: the writing tip of a pen (`traj.io.pen_geometry`)."""
-    from dextag.assets.objects import get_object
-    from dextag.traj.io import pen_geometry
-
-    geom = pen_geometry(get_object(object_name))
-    return np.asarray(geom.pen_axis, np.float64) * geom.tip_offset
 
 
 def home_qpos(object_name: str) -> np.ndarray:

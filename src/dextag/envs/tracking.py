@@ -41,9 +41,9 @@ from dextag.envs import augment as aug_lib
 from dextag.envs import rewards as R
 from dextag.envs import terminations as TERM
 from dextag.envs.completion import completion
-from dextag.envs.state_bank import StateBank
 from dextag.envs.obs import HISTORY_STEP_DIM, check_variant, format_spec, group_shape, obs_spec
 from dextag.envs.reference import ReferenceSet
+from dextag.envs.state_bank import StateBank
 from dextag.errors import DextagError
 from dextag.geometry import quat_conj, quat_mul
 
@@ -127,14 +127,12 @@ def build_backend(cfg: TrackingEnvConfig):
 
 
 def functional_point(object_name: str):
-    """(3,) m, object frame: the point a tool does its job with (the pen's writing tip, `traj.io.pen_geometry`)."""
-    from dextag.assets.objects import get_object
-    from dextag.traj.io import pen_geometry
+    """(3,) m, object frame: the point a tool does its job with (the pen's writing tip)."""
+    from dextag.traj.io import pen_tip_local
 
     if object_name != "pen":
         raise DextagError(f"rewards:tool_point: expected the pen (its tip), found {object_name!r}")
-    geom = pen_geometry(get_object(object_name))
-    return [a * geom.tip_offset for a in geom.pen_axis]
+    return pen_tip_local(object_name)
 
 
 def build_tactile_sensor(obj, hand_body_names, device):

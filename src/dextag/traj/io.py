@@ -41,6 +41,14 @@ def pen_geometry(spec: ObjectSpec) -> PenGeometry:
     return PenGeometry(pen_axis=tuple(axis / np.linalg.norm(axis)), tip_offset=float(half), radius=spec.rest_height)
 
 
+def pen_tip_local(object_name: str) -> np.ndarray:
+    """(3,) m, object frame: the writing tip of the catalogue pen `object_name` (`pen_geometry`)."""
+    from dextag.assets.objects import get_object
+
+    geom = pen_geometry(get_object(object_name))
+    return np.asarray(geom.pen_axis, np.float64) * geom.tip_offset
+
+
 def hammer_geometry(spec: ObjectSpec, grip_from_origin: float = 0.06) -> HammerGeometry:
     """Head = the heaviest part; the handle points away from it; grip `grip_from_origin` m down the handle."""
     masses = spec.part_masses()
