@@ -214,3 +214,22 @@ def test_placed_like_recovers_the_placement_of_a_planned_demo(tmp_path, capsys):
     assert "placed like src" in capsys.readouterr().out
     assert main(["traj", "pen", "--out", str(tmp_path / "bad.h5"), "--like", str(refs), "--like-id", "nope"]) == 2
     assert "expected a demo id" in capsys.readouterr().err and not (tmp_path / "bad.h5").exists()
+
+
+def test_a_prefix_of_a_demo_runs_first_and_the_plan_goes_on_from_it():
+    """`prefix` (`--like-until`): the given poses come first, frame for frame; after a prefix that ends in the
+    reorientation the pen writes in the orientation it ends in; the whole path has no jump."""
+    geom = PenGeometry(pen_axis=(1.0, 0.0, 0.0), tip_offset=0.07, radius=0.007)
+    src = plan_pen_writing(PenWritingConfig(text="IO", tilt_deg=25.0), geom)
+    turn = ObjectTrajectory.PHASES.index("reorient")
+    for until in ("pickup", "reorient"):
+        end = int(np.flatnonzero(src.phase == ObjectTrajectory.PHASES.index(until))[-1]) + 1
+        prefix = (src.object_pos[:end], src.object_quat[:end], src.phase[:end])
+        tr = plan_pen_writing(PenWritingConfig(text="HI", tilt_deg=25.0), geom, prefix)
+        np.testing.assert_allclose(tr.object_pos[:end - 1], src.object_pos[:end - 1])
+        assert np.linalg.norm(np.diff(tr.object_pos, axis=0), axis=1).max() < 0.01
+        assert tr.pen_down.any() and not tr.pen_down[:end].any()
+        if until == "reorient":
+            first = np.flatnonzero(tr.pen_down)[0]
+            q_end, q_write = src.object_quat[end - 1], tr.object_quat[first]
+            assert abs(abs(np.dot(q_end, q_write)) - 1) < 1e-9 and src.phase[end - 1] == turn

@@ -50,8 +50,8 @@ def main(argv: list[str]) -> int:
     if isinstance(args, PenArgs):
         spec = get_object("pen")
         geom = pen_geometry(spec)
-        plan, pickup = (args.plan, None) if args.like is None else _placed_like(args, geom)
-        traj = plan_pen_writing(plan, geom, pickup)
+        plan, prefix = (args.plan, None) if args.like is None else _placed_like(args, geom)
+        traj = plan_pen_writing(plan, geom, prefix)
         point, name, demo_id = tip_positions(traj, geom), "pen", f"write_{plan.text.replace(' ', '_')}"
     else:
         spec = get_object("hammer")
@@ -78,13 +78,13 @@ def _placed_like(args: PenArgs, geom):
     plan = placed_like(args.plan, geom, d.object_pos, d.object_quat, d.phase, d.fps, keep_height=args.like_height)
     print("placed like " + demo_id + ": " + ", ".join(
         f"{k}={v}" for k, v in dataclasses.asdict(plan).items() if v != getattr(args.plan, k)))
-    pickup = None
+    prefix = None
     if args.like_until != "plan":
         from dextag.data.demo import PHASES
         from dextag.traj.path import ObjectTrajectory
 
         end = int(np.flatnonzero(d.phase == PHASES.index(args.like_until))[-1]) + 1
         names = [PHASES[p] if PHASES[p] in ObjectTrajectory.PHASES else "approach" for p in d.phase[:end]]
-        pickup = (d.object_pos[:end], d.object_quat[:end], np.array([ObjectTrajectory.PHASES.index(n) for n in names]))
+        prefix = (d.object_pos[:end], d.object_quat[:end], np.array([ObjectTrajectory.PHASES.index(n) for n in names]))
         print(f"the demo's poses through its {args.like_until}: {end} frames")
-    return plan, pickup
+    return plan, prefix

@@ -129,19 +129,19 @@ def writing_segments(strokes: list[np.ndarray], cfg: PenWritingConfig, pose, qua
 
 
 def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry(),
-                     pickup: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> ObjectTrajectory:
+                     prefix: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> ObjectTrajectory:
     """The whole writing trajectory sampled at cfg.fps. `pen_down` marks frames with the tip on the table.
 
-    `pickup` = (pos (P,3), quat (P,4), phase (P,) `ObjectTrajectory.PHASES` indexes): the pen's poses from the start
+    `prefix` = (pos (P,3), quat (P,4), phase (P,) `ObjectTrajectory.PHASES` indexes): the pen's poses from the start
     through its lift, e.g. a demonstration's (where the closing fingers nudge and roll the pen before it rises,
     which a student trained on it expects to see); the plan goes on from the last of them. If they go on through a
     reorientation (the last phase is `reorient`), the pen writes in the orientation they end in, from there."""
     q_rest = rest_quat(geom, cfg.start_yaw)
     rest_pos = np.array([*cfg.start_xy, geom.radius])
-    if pickup is not None:
-        rest_pos, q_rest = np.asarray(pickup[0][0], np.float64), np.asarray(pickup[1][0], np.float64)
-    q_lifted = q_rest if pickup is None else np.asarray(pickup[1][-1], np.float64)
-    turned = pickup is not None and ObjectTrajectory.PHASES[int(pickup[2][-1])] == "reorient"
+    if prefix is not None:
+        rest_pos, q_rest = np.asarray(prefix[0][0], np.float64), np.asarray(prefix[1][0], np.float64)
+    q_lifted = q_rest if prefix is None else np.asarray(prefix[1][-1], np.float64)
+    turned = prefix is not None and ObjectTrajectory.PHASES[int(prefix[2][-1])] == "reorient"
     q_write = q_lifted if turned else writing_quat(geom, cfg, q_lifted)
 
     def at(tip, q):
@@ -151,14 +151,14 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry(),
         dur = max(cfg.transfer_time, float(np.linalg.norm(end - start)) / cfg.transfer_speed)
         return Segment(end, q_write if phase == "reorient" else q_rest, dur, phase)
 
-    segs: list[Segment] = [] if pickup is not None else [
+    segs: list[Segment] = [] if prefix is not None else [
         Segment(rest_pos, q_rest, cfg.hold_time, "approach"),
         Segment(rest_pos + [0, 0, cfg.pickup_height], q_rest, cfg.transfer_time, "pickup")]
     # the tip (the axis end) as high as the tilted end disc's lowest rim point needs: 0.5 mm above the table
     contact = np.array([0.0, 0.0, contact_height(geom, cfg.tilt_deg) + cfg.write_height])
     strokes = [stroke + contact for stroke in text_tip_path(cfg)]
     up = np.array([0.0, 0.0, cfg.lift_height])
-    lifted = rest_pos + [0, 0, cfg.pickup_height] if pickup is None else np.asarray(pickup[0][-1], np.float64)
+    lifted = rest_pos + [0, 0, cfg.pickup_height] if prefix is None else np.asarray(prefix[0][-1], np.float64)
     # the pen turns about its centre, where the fingers hold it (as in the demonstrations), not about its tip:
     # the centre keeps the pickup height over the first stroke, then the pen comes down to it
     write_start = at(strokes[0][0] + up, q_write)
@@ -172,15 +172,15 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry(),
     segs.append(transfer(raised, lifted, "place"))
     segs.append(Segment(rest_pos, q_rest, cfg.transfer_time, "place"))
     segs.append(Segment(rest_pos, q_rest, cfg.hold_time, "release"))
-    params = {"config": asdict(cfg), "geometry": asdict(geom), "pickup_frames": 0 if pickup is None else len(pickup[0])}
-    if pickup is None:
+    params = {"config": asdict(cfg), "geometry": asdict(geom), "prefix_frames": 0 if prefix is None else len(prefix[0])}
+    if prefix is None:
         return sample_segments(rest_pos, q_rest, segs, cfg.fps, "pen_writing", params)
     rest = sample_segments(lifted, q_lifted, segs, cfg.fps, "pen_writing", params)
-    n = len(pickup[0]) - 1  # the plan's first frame is the pickup's last
+    n = len(prefix[0]) - 1  # the plan's first frame is the prefix's last
     join = lambda a, b: np.concatenate([np.asarray(a)[:n], b])
-    return dataclasses_replace(rest, t=np.arange(n + len(rest)) / cfg.fps, object_pos=join(pickup[0], rest.object_pos),
-                               object_quat=join(pickup[1], rest.object_quat),
-                               phase=join(np.asarray(pickup[2], np.int8), rest.phase),
+    return dataclasses_replace(rest, t=np.arange(n + len(rest)) / cfg.fps, object_pos=join(prefix[0], rest.object_pos),
+                               object_quat=join(prefix[1], rest.object_quat),
+                               phase=join(np.asarray(prefix[2], np.int8), rest.phase),
                                pen_down=join(np.zeros(n, bool), rest.pen_down))
 
 
