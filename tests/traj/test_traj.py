@@ -214,6 +214,8 @@ def test_placed_like_recovers_the_placement_of_a_planned_demo(tmp_path, capsys):
     assert "placed like src" in capsys.readouterr().out
     assert main(["traj", "pen", "--out", str(tmp_path / "bad.h5"), "--like", str(refs), "--like-id", "nope"]) == 2
     assert "expected a demo id" in capsys.readouterr().err and not (tmp_path / "bad.h5").exists()
+    assert main(["traj", "pen", "--out", str(tmp_path / "p.h5"), "--like", str(refs), "--like-until", "reorient"]) == 0
+    assert "poses through its reorient" in capsys.readouterr().out
 
 
 def test_a_prefix_of_a_demo_runs_first_and_the_plan_goes_on_from_it():

@@ -83,7 +83,10 @@ def _placed_like(args: PenArgs, geom):
         from dextag.data.demo import PHASES
         from dextag.traj.path import ObjectTrajectory
 
-        end = int(np.flatnonzero(d.phase == PHASES.index(args.like_until))[-1]) + 1
+        frames = np.flatnonzero(d.phase == PHASES.index(args.like_until))
+        if not len(frames):
+            raise DextagError(f"{args.like}:{demo_id}: --like-until: expected a {args.like_until} phase, found none")
+        end = int(frames[-1]) + 1
         names = [PHASES[p] if PHASES[p] in ObjectTrajectory.PHASES else "approach" for p in d.phase[:end]]
         prefix = (d.object_pos[:end], d.object_quat[:end], np.array([ObjectTrajectory.PHASES.index(n) for n in names]))
         print(f"the demo's poses through its {args.like_until}: {end} frames")
