@@ -37,8 +37,6 @@ class Args:
 def main(argv: list[str]) -> int:
     import json
 
-    import numpy as np
-
     from dextag.deploy.metrics import STAGES, format_stage_table
     from dextag.deploy.onnx_io import OnnxPolicy
     from dextag.deploy.run import SimSessionConfig, load_target, run_hardware, run_sim
@@ -86,11 +84,12 @@ def main(argv: list[str]) -> int:
         if args.writing_png is not None and target.pen_down is not None:
             from dextag.constants import CONTROL_DT
             from dextag.traj.io import pen_tip_local
-            from dextag.traj.path import rotate_np
+            from dextag.traj.path import point_world
             from dextag.traj.plot import plot_writing
 
-            tip = lambda p, q: p + rotate_np(q, np.broadcast_to(pen_tip_local(target.object), p.shape))
-            png = plot_writing(tip(target.pos, target.quat), [tip(r.object_pos, r.object_quat) for r in results],
+            tip_local = pen_tip_local(target.object)
+            png = plot_writing(point_world(target.pos, target.quat, tip_local),
+                               [point_world(r.object_pos, r.object_quat, tip_local) for r in results],
                                target.pen_down, 1.0 / CONTROL_DT, args.writing_png,
                                title=f"{target.demo_id}: {args.policy.name}")
             print(f"wrote {png}")

@@ -81,25 +81,24 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
                   until: int | None = None) -> dict:
     """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
     written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
-    those frames with the written tip within `table_tol` m of its planned height (on the table, or above it). Only frames
-    before `until` count (the first tracking miss: a dropped pen writes nothing; default: the attempt's length):
-    `written_share` says what share of the pen-down frames that is."""
-    from dextag.traj.path import rotate_np
+    those frames with the written tip within `table_tol` m of its planned height (on the table, or above it).
+    Only frames before `until` count (the first tracking miss: a dropped pen writes nothing; default: the
+    attempt's length): `written_share` says what share of the pen-down frames that is."""
+    from dextag.traj.path import point_world
 
     n = min(len(obj_pos), len(ref_pos), len(ref_pos) if until is None else until)
     down = np.asarray(pen_down, bool)[:len(ref_pos)]
-    tip = lambda p, q: np.asarray(p)[:n] + rotate_np(np.asarray(q)[:n], np.broadcast_to(tip_local, (n, 3)))
-    written, planned = tip(obj_pos, obj_quat), tip(ref_pos, ref_quat)
-    here = down[:n]
     if not down.any():
         return {"pen_down_frames": 0}
-    err = np.linalg.norm(written[here, :2] - planned[here, :2], axis=1)
-    mm = lambda x: round(1000 * float(x), 1) if here.any() else None
+    here = down[:n]
+    written = point_world(np.asarray(obj_pos)[:n][here], np.asarray(obj_quat)[:n][here], tip_local)
+    planned = point_world(np.asarray(ref_pos)[:n][here], np.asarray(ref_quat)[:n][here], tip_local)
+    err = np.linalg.norm(written[:, :2] - planned[:, :2], axis=1)
+    mean, p95 = (round(1000 * float(err.mean()), 1), round(1000 * float(np.percentile(err, 95)), 1)) if len(err) \
+        else (None, None)
     return {"pen_down_frames": int(down.sum()), "written_share": round(float(here.sum() / down.sum()), 4),
-            "tip_xy_error_mean_mm": mm(err.mean() if here.any() else 0),
-            "tip_xy_error_p95_mm": mm(np.percentile(err, 95) if here.any() else 0),
-            "tip_on_table_share": round(float((np.abs(written[here, 2] - planned[here, 2]) < table_tol).sum() / down.sum()),
-                                          4)}
+            "tip_xy_error_mean_mm": mean, "tip_xy_error_p95_mm": p95,
+            "tip_on_table_share": round(float((np.abs(written[:, 2] - planned[:, 2]) < table_tol).sum() / down.sum()), 4)}
 
 
 def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:

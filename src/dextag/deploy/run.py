@@ -171,10 +171,10 @@ class WritingView:
     def __init__(self, target: Target, distance: float = 0.42, elevation_deg: float = -62.0, ink_tol: float = 0.004):
         import mujoco
 
-        from dextag.traj.path import rotate_np
+        from dextag.traj.path import point_world
 
         self.tip_local = pen_tip_local(target.object)
-        planned = target.pos + rotate_np(target.quat, np.broadcast_to(self.tip_local, target.pos.shape))
+        planned = point_world(target.pos, target.quat, self.tip_local)
         down = planned[target.pen_down]
         self.plan_points = down[::3]
         self.write_z, self.ink_tol = float(np.median(down[:, 2])), ink_tol  # the tip height that leaves ink
@@ -190,8 +190,9 @@ class WritingView:
     def write(self, pos: np.ndarray, quat: np.ndarray) -> None:
         from dextag.traj.path import rotate_np
 
-        tip = pos + rotate_np(quat, self.tip_local)
-        tip_down = rotate_np(quat, self.tip_local)[2] < -0.5 * np.linalg.norm(self.tip_local)  # not a pen lying flat
+        offset = rotate_np(quat, self.tip_local)
+        tip = pos + offset
+        tip_down = offset[2] < -0.5 * np.linalg.norm(self.tip_local)  # not a pen lying flat
         at_height = abs(tip[2] - self.write_z) < self.ink_tol
         if tip_down and at_height and (not self.ink or np.linalg.norm(tip - self.ink[-1]) > 0.001):
             self.ink.append(tip.copy())

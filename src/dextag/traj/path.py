@@ -118,6 +118,12 @@ def quat_mul_np(a, b) -> np.ndarray:
     return quat_mul(torch.as_tensor(np.asarray(a, np.float64)), torch.as_tensor(np.asarray(b, np.float64))).numpy()
 
 
+def point_world(pos, quat, local) -> np.ndarray:
+    """(…,3) m, world: an object-frame point `local` (3,) (a pen's tip) for object poses pos (…,3), quat (…,4) wxyz."""
+    pos = np.asarray(pos, np.float64)
+    return pos + rotate_np(quat, np.broadcast_to(np.asarray(local, np.float64), pos.shape))
+
+
 def rotate_np(q, v) -> np.ndarray:
     """numpy wrapper of `dextag.geometry.quat_apply`: rotate (...,3) by (...,4) wxyz."""
     q = torch.tensor(np.asarray(q, np.float64))

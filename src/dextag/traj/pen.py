@@ -22,7 +22,8 @@ import numpy as np
 from dextag.constants import DEMO_FPS
 from dextag.errors import DextagError
 from dextag.traj.font import layout_text
-from dextag.traj.path import ObjectTrajectory, Segment, axis_angle_quat, quat_from_to, quat_mul_np, rotate_np, sample_segments
+from dextag.traj.path import (ObjectTrajectory, Segment, axis_angle_quat, point_world, quat_from_to, quat_mul_np, rotate_np,
+                              sample_segments)
 
 
 CONTACT_CLEARANCE = 0.0005  # m between the table and the pen's lowest point while writing (as the synthetic demos)
@@ -186,8 +187,7 @@ def plan_pen_writing(cfg: PenWritingConfig, geom: PenGeometry = PenGeometry(),
 
 def tip_positions(traj: ObjectTrajectory, geom: PenGeometry) -> np.ndarray:
     """(T,3) m, world: the pen tip along a trajectory (for plots and tests)."""
-    tip_obj = np.broadcast_to(np.asarray(geom.pen_axis, np.float64) * geom.tip_offset, traj.object_pos.shape)
-    return traj.object_pos + rotate_np(traj.object_quat, tip_obj)
+    return point_world(traj.object_pos, traj.object_quat, np.asarray(geom.pen_axis, np.float64) * geom.tip_offset)
 
 
 def placed_like(cfg: PenWritingConfig, geom: PenGeometry, object_pos: np.ndarray, object_quat: np.ndarray,

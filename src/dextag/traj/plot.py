@@ -69,5 +69,5 @@ def plot_writing(planned_tip: np.ndarray, written_tips: list[np.ndarray], pen_do
     ax_z.set_xlabel("t (s)")
     ax_z.set_ylabel("tip height (mm)")
     ax_z.legend(loc="best", fontsize=8)
-    fig.suptitle(title or "planned vs written tip path (dots: tip within 5 mm of the table)")
+    fig.suptitle(title or "planned vs written tip path (dots: tip within 5 mm of the planned height)")
     return _save(fig, path)
