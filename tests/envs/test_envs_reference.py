@@ -103,3 +103,13 @@ def test_retargeted_palm_is_the_reference_wrist_and_the_human_tips_keep_the_huma
     torch.testing.assert_close(moved.wrist_pos[0], torch.as_tensor(d.extras["retarget_wrist_pos"], dtype=torch.float32))
     # the geometric gate's label is the human (motion-capture) tips: unchanged by where the robot palm goes
     torch.testing.assert_close(moved.fingertip_dist, plain.fingertip_dist)
+
+
+def test_phases_are_carried_at_the_control_rate():
+    d = reference_demo("a", 21, fps=100.0)
+    d.phase = np.repeat(np.arange(1, 4, dtype=np.int8), 7)  # 7 frames each of approach, pickup, reorient
+    refs = ReferenceSet.from_demos([d, reference_demo("b", 6)])
+    assert refs.phase.dtype == torch.long and refs.phase.shape == (2, 11)
+    # nearest 100 Hz frame of each 50 Hz frame (2k): 0,2,4,6 -> 1; 8,10,12 -> 2; 14..20 -> 3
+    assert refs.phase[0].tolist() == [1, 1, 1, 1, 2, 2, 2, 3, 3, 3, 3]
+    assert refs.frame(torch.tensor([0]), torch.tensor([5]))["phase"].tolist() == [2]

@@ -142,3 +142,14 @@ def test_student_mode_ignores_hand_mismatch_but_not_object():
     r = run(state(n=2, fingertip_pos=fp, object_pos=pos), limits=T.TerminationLimits(student=True))
     assert "fingertip" not in r
     assert fired(r) == {"object_pos": [False, True]}
+
+
+def test_tool_point_limit_only_while_active_hand_computed():
+    point = torch.tensor([0.1, 0.0, 0.0])  # the tip 10 cm along the object's x axis
+    zero, ident = torch.zeros(3, 3), torch.tensor([[1.0, 0.0, 0.0, 0.0]]).expand(3, 4)
+    turned = axis_angle_to_quat(torch.tensor([[0.0, 0.0, 1.0]]) * math.radians(30)).expand(3, 4)
+    active = torch.tensor([True, True, False])
+    # turned 30 deg about z at the same origin: the tips are 2 * 0.1 * sin(15 deg) = 51.8 mm apart
+    assert T.tool_point_mismatch(zero, turned, zero, ident, point, active, 0.05).tolist() == [True, True, False]
+    assert not T.tool_point_mismatch(zero, turned, zero, ident, point, active, 0.052).any()
+    assert T.TerminationLimits().tool_point_functional == 0.0  # off in the paper's limits

@@ -319,3 +319,22 @@ def test_tool_point_reward_is_logged_when_weighted(make_env, hold_refs):
     plain = make_env(hold_refs(m=1, length=20), num_envs=2, mode="eval")
     plain.step(reference_action(plain))
     assert "tool_point" not in plain.last_reward_terms
+
+
+def test_tool_point_limit_ends_writing_episodes_only(make_env, hold_refs):
+    from dextag.data.demo import PHASES
+    from dextag.envs.terminations import TerminationLimits
+    from dextag.errors import DextagError
+
+    refs = hold_refs(m=1, length=20)
+    limits = TerminationLimits(tool_point_functional=0.01)
+    with pytest.raises(DextagError, match="tool_point_functional"):
+        make_env(refs, num_envs=2, mode="eval", terminations=limits)  # hold references have no phases
+    refs.phase = torch.full(refs.lengths.shape + (20,), PHASES.index("reorient"))
+    env = make_env(refs, num_envs=2, mode="eval", terminations=limits)
+    env.refs.object_pos += torch.tensor([0.02, 0.0, 0.0])  # after the reset: the reference pen 2 cm away
+    env.step(reference_action(env))
+    assert not env.last_terminations["tool_point"].any()  # not writing: the paper's limits only
+    env.refs.phase[:] = PHASES.index("functional")
+    env.step(reference_action(env))
+    assert env.last_terminations["tool_point"].all()

@@ -40,9 +40,10 @@ class ReferenceSet:
     fingertip_dist: Tensor | None = None  # (M,Tmax,5) m, human (mocap) fingertip-object signed distance
     start_ok: Tensor | None = None  # (M,Tmax) bool, frames fit for a training start (retarget reachable)
     start_hand_pos: Tensor | None = None  # (M,Tmax,20) rad: the hand where a start is placed (`start_hand_qpos`)
+    phase: Tensor | None = None  # (M,Tmax) long index into `dextag.data.demo.PHASES` (0 "unknown" where absent)
 
     FRAME_FIELDS = ("joint_pos", "wrist_pos", "wrist_quat", "fingertip_local", "object_pos", "object_quat",
-                    "tactile", "fingertip_dist")
+                    "tactile", "fingertip_dist", "phase")
 
     @property
     def num_refs(self) -> int:
@@ -135,6 +136,7 @@ class ReferenceSet:
         stacked = {k: torch.stack([_pad(p[k], tmax) for p in per]).to(device) for k in per[0]}
         human_tips, human_wrist = stacked.pop("fingertip_human"), stacked.pop("wrist_human")
         stacked["start_ok"] = stacked.pop("start_ok") > 0.5
+        stacked["phase"] = stacked.pop("phase").round().long()
         refs = cls(ids=[d.demo_id for d in demos], object=objects[0], lengths=lengths.to(device),
                    has_tactile=torch.tensor([d.tactile is not None for d in demos], device=device), **stacked)
         if object_parts is not None:  # ManipTrans' label: the motion-capture (human) tips, not the scaled ones
@@ -251,6 +253,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
         "object_quat": f32(d.object_quat),
         "tactile": f32(d.tactile.reshape(T, TACTILE_PIXELS)) if d.tactile is not None
         else torch.zeros(T, TACTILE_PIXELS),
+        "phase": f32(np.zeros(T) if d.phase is None else d.phase),
     }
     if abs(1.0 / d.fps - control_dt) < 1e-9 or T == 1:
         return raw
@@ -261,7 +264,7 @@ def _demo_tensors(d, control_dt: float) -> dict[str, Tensor]:
     for k, v in raw.items():
         if k in ("wrist_quat", "object_quat"):
             out[k] = quat_slerp(v[lo], v[hi], w)
-        elif k in ("tactile", "start_ok"):  # nearest frame
+        elif k in ("tactile", "start_ok", "phase"):  # nearest frame
             out[k] = v[torch.where(w < 0.5, lo, hi)]
         else:
             ww = w.reshape((-1,) + (1,) * (v.dim() - 1))

@@ -22,7 +22,7 @@ from dextag.constants import (
     TABLE_FORCE_SCHEDULE,
 )
 from dextag.envs.rewards import fingertip_errors, object_rot_error, position_error
-from dextag.geometry import DEG
+from dextag.geometry import DEG, quat_apply
 
 Tensor = torch.Tensor
 
@@ -38,6 +38,10 @@ class TerminationLimits:
     max_linear_speed: float = MAX_LINEAR_SPEED  # m/s, wrist and object
     max_angular_speed: float = MAX_ANGULAR_SPEED  # rad/s, wrist, object, mean |hand qdot|
     student: bool = False  # object mismatch only (no fingertip tests)
+    # m; > 0: the tool's functional point (the pen tip) farther than this from the reference's while the
+    # reference is in its functional phase (writing). Off in the paper, whose object limits let a pen's tip
+    # wander by centimetres; opt-in for training writers (evaluation keeps the paper's limits).
+    tool_point_functional: float = 0.0
 
 
 def table_force_limit(step: int, schedule: tuple[tuple[int, float], ...] = TABLE_FORCE_SCHEDULE) -> float:
@@ -71,6 +75,14 @@ def object_rot_mismatch(
 ) -> Tensor:
     """Rotation error > limit (deg); rotation about the body-frame `symmetry_axis` (3,) is ignored."""
     return object_rot_error(quat, ref, symmetry_axis) > limit_deg * DEG
+
+
+def tool_point_mismatch(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tensor, point: Tensor,
+                        active: Tensor, limit: float) -> Tensor:
+    """Where `active` (N,) bool: |x - x_ref| > limit (m) for the object-frame `point` (3,) under object poses
+    (N,3)/(N,4) wxyz and their references. Returns (N,) bool (False where inactive)."""
+    p = point.to(pos).expand_as(pos)
+    return active & (position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p)) > limit)
 
 
 def arm_contact(arm_contact_force: Tensor) -> Tensor:

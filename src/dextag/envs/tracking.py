@@ -42,6 +42,7 @@ from dextag.envs import rewards as R
 from dextag.envs import terminations as TERM
 from dextag.envs.completion import completion
 from dextag.envs.obs import HISTORY_STEP_DIM, check_variant, format_spec, group_shape, obs_spec
+from dextag.data.demo import PHASES
 from dextag.envs.reference import ReferenceSet
 from dextag.envs.state_bank import StateBank
 from dextag.errors import DextagError
@@ -50,6 +51,7 @@ from dextag.geometry import quat_conj, quat_mul
 Tensor = torch.Tensor
 ARM = slice(0, N_ARM_JOINTS)
 HAND = slice(N_ARM_JOINTS, N_ACTIONS)
+FUNCTIONAL_PHASE = PHASES.index("functional")
 ROBOT = slice(0, N_ACTIONS)  # qpos / qvel columns of the 27 robot joints (scene layout: arm, hand, object)
 _PRINTED_SPECS: set[str] = set()
 
@@ -183,10 +185,12 @@ class TrackingEnv(VecEnv):
         self.pivot = torch.zeros(3, device=self.device) if pivot is None else torch.as_tensor(
             pivot, dtype=torch.float32, device=self.device)
         self.weights = R.variant_weights(cfg.rewards, cfg.variant)
-        self.tool_point = torch.as_tensor(functional_point(cfg.object), dtype=torch.float32, device=self.device) \
-            if self.weights.tool_point != 0 else None
-        self.residual_scales = residual_scales(cfg).to(self.device)
         self.limits = dataclasses.replace(cfg.terminations, student=cfg.student or cfg.terminations.student)
+        if self.limits.tool_point_functional > 0 and self.refs.phase is None:
+            raise DextagError("terminations:tool_point_functional: expected references with phases, found none")
+        self.tool_point = torch.as_tensor(functional_point(cfg.object), dtype=torch.float32, device=self.device) \
+            if self.weights.tool_point != 0 or self.limits.tool_point_functional > 0 else None
+        self.residual_scales = residual_scales(cfg).to(self.device)
         self.spec = obs_spec(cfg.variant)
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         self.future_offsets = torch.arange(1, FUTURE_FRAMES + 1, device=self.device) * FUTURE_STRIDE
@@ -239,6 +243,10 @@ class TrackingEnv(VecEnv):
         reward = reward * self.cfg.reward_scale
         reasons = TERM.compute_terminations(s, target["fingertip_world"], target["object_pos"], target["object_quat"],
                                             self.limits, self.curriculum_step, self.symmetry_axis)
+        if self.limits.tool_point_functional > 0:
+            reasons["tool_point"] = TERM.tool_point_mismatch(
+                s.object_pos, s.object_quat, target["object_pos"], target["object_quat"], self.tool_point,
+                target["phase"] == FUNCTIONAL_PHASE, self.limits.tool_point_functional)
         reasons.update(self.extra_terminations(s, target, terms))
         terminated = TERM.any_termination(reasons)
         self.last_reward_terms, self.last_terminations = terms, reasons  # (N,) each: replay and evaluation
@@ -422,8 +430,9 @@ class TrackingEnv(VecEnv):
             "object_pos": aug_lib.apply_points(aug, frames["object_pos"]),
             "object_quat": aug_lib.apply_quats(aug, frames["object_quat"]),
         }
-        if "tactile" in frames:
-            out["tactile"] = frames["tactile"]
+        for name in ("tactile", "phase"):
+            if name in frames:
+                out[name] = frames[name]
         if "fingertip_dist" in frames:
             scale = aug.scale.reshape((-1,) + (1,) * (frames["fingertip_dist"].dim() - 1))
             out["fingertip_dist"] = frames["fingertip_dist"] * scale

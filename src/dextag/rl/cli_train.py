@@ -30,6 +30,7 @@ class TrainArgs:
     action_mode: str = "absolute"  # absolute joint targets (paper) | residual (reference joints + 0.1 rad * a arm, 0.5 hand)
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0 (evaluation's start); rest RSI
     tool_point_weight: float = 0.0  # reward weight of the pen tip's tracking (0: the paper's rewards)
+    tool_point_limit: float = 0.0  # m; > 0: training episodes end when the pen tip is this far off while writing
     bank_fraction: float = 0.0  # share started from states the policy reached itself (after the grasp, where a
     # reference start drops the object); needs --augment-scale 0
     augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off)
@@ -70,6 +71,7 @@ def main(argv: list[str]) -> int:
                           env_factory=args.env_factory, save_every_s=args.save_every_s,
                           model=model, action_mode=args.action_mode, frame0_fraction=args.frame0_fraction,
                           bank_fraction=args.bank_fraction, tool_point_weight=args.tool_point_weight,
+                          tool_point_limit=args.tool_point_limit,
                           augment_scale=args.augment_scale,
                           reward_scale=args.reward_scale, init_from=args.init_from)
         run = train(cfg, args.out, progress=not args.quiet)

@@ -91,6 +91,8 @@ class TrainConfig:
     frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
     bank_fraction: float = 0.0  # share started from states the policy reached itself (`envs.state_bank`)
     tool_point_weight: float = 0.0  # reward weight of the pen tip's tracking (`envs.rewards.tool_point`; 0: off)
+    tool_point_limit: float = 0.0  # m; > 0: training episodes end when the pen tip is this far from the
+    # reference's while it writes (`TerminationLimits.tool_point_functional`); evaluation keeps the paper's limits
     augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off; see envs.augment)
     reward_scale: float = 0.1  # env reward x this for the learner: per-step rewards ~0.5, returns O(10)
     init_from: str | None = None  # run (or checkpoint) whose actor + critic weights start this run; fresh optimiser

@@ -66,7 +66,8 @@ def make_env(cfg, mode: str, ids: list[str] | None, num_envs: int | None = None,
         refs.lengths = pickup_lengths(refs_path, refs.ids, refs.lengths.cpu()).to(refs.lengths.device)
     budget = cfg.resolved_budget()
     num_envs = num_envs or (budget.num_envs if mode == "train" else refs.num_refs)
-    limits = TerminationLimits(table_force_schedule=curriculum_schedule(TerminationLimits.table_force_schedule, budget))
+    limits = TerminationLimits(table_force_schedule=curriculum_schedule(TerminationLimits.table_force_schedule, budget),
+                               tool_point_functional=cfg.tool_point_limit if mode == "train" and not student else 0.0)
     # One backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch.
     backend = "warp" if str(cfg.device).startswith("cuda") else "cpu"
     env_cfg = TrackingEnvConfig(object=cfg.object, num_envs=num_envs, variant=cfg.variant, mode=mode,
