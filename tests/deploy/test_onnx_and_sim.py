@@ -143,6 +143,21 @@ def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys,
     assert (tmp_path / "w.png").stat().st_size > 1000
 
 
+def test_deploy_cli_tip_feedback_on_a_writing_target(tmp_path, capsys, exported):
+    from dextag.cli import main
+
+    _, path = exported
+    traj = tmp_path / "i.h5"
+    assert main(["traj", "pen", "--out", str(traj), "--plan.text", "I", "--plan.hold-time", "0.1",
+                 "--plan.transfer-time", "0.3", "--plan.transfer-speed", "0.5", "--plan.write-speed", "0.1",
+                 "--plan.travel-speed", "0.2"]) == 0
+    out_json = tmp_path / "fb.json"
+    assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1", "--tip-feedback", "3",
+                 "--tip-feedback-p", "0.5", "--out", str(out_json)]) == 0
+    assert "  writing: " in capsys.readouterr().out
+    assert json.loads(out_json.read_text())["attempts"][0]["writing"]["pen_down_frames"] > 0
+
+
 def test_deploy_dry_run_on_the_hardware_adapters(capsys, exported, tmp_path):
     from dextag.cli import main
 

@@ -287,6 +287,8 @@ def test_student_obs_builder_matches_the_env_layout():
                                rtol=1e-6)  # newest history step last
     fut = b.build(30, s1, None)["student_future"][0]
     assert fut[-1, 0] == pytest.approx(pos[T - 1, 0])  # clamped to the last frame
+    b.path_offset = np.array([0.0, 0.05, 0.0])  # deploy.tip_feedback shifts the commanded path
+    np.testing.assert_allclose(b.build(30, s1, None)["student_future"][0, :, 1], 0.05, rtol=1e-6)
     np.testing.assert_allclose(b.action_to_target(np.array([-1.0, 0.0, 1.0] + [0.0] * 24))[:3], [-1, 0, 1])
 
 
@@ -311,3 +313,28 @@ def test_writing_view_films_the_letters_upright_and_inks_only_on_the_table():
     scene = mujoco.MjvScene(model, maxgeom=1000)
     view.draw(scene)
     assert scene.ngeom == len(view.plan_points) + 2 == 10 + 2
+
+
+def test_tip_feedback_integrates_the_tip_error_on_writing_frames_hand_computed():
+    from dextag.deploy.run import Target, tip_feedback
+    from dextag.deploy.tip_feedback import TipFeedback, TipFeedbackConfig
+    from dextag.errors import DextagError
+
+    T = 10
+    pos, quat = np.zeros((T, 3)), np.tile([1.0, 0, 0, 0], (T, 1))
+    active = np.array([False] * 3 + [True] * 7)
+    tip = np.array([0.1, 0.0, 0.0])  # 10 cm along the object's x axis
+    fb = TipFeedback(TipFeedbackConfig(gain=2.0, proportional=0.5), pos, quat, active, tip, dt=0.02)
+    # the pen 1 cm too far along +x, unturned: the tip error is (-0.01, 0, 0)
+    # integral = 2 * 0.02 * -0.01 = -0.0004; offset = -0.0004 + 0.5 * -0.01 = -0.0054
+    np.testing.assert_allclose(fb.update(3, [0.01, 0, 0], [1.0, 0, 0, 0]), [-0.0054, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(fb.update(4, [0.01, 0, 0], [1.0, 0, 0, 0]), [-0.0058, 0, 0], atol=1e-12)
+    # turned 180 deg about z at the target origin: the tip 0.2 m off, the shift clamped to 5 cm
+    assert np.linalg.norm(fb.update(5, [0, 0, 0], [0.0, 0, 0, 1.0])) == pytest.approx(0.05)
+    off = TipFeedback(TipFeedbackConfig(gain=2.0), pos, quat, active, tip, dt=0.02)
+    off.integral = np.array([0.01, 0, 0])
+    np.testing.assert_allclose(off.update(0, [0.5, 0, 0], [1.0, 0, 0, 0]), [0.0096, 0, 0])  # decays off writing
+    plain = Target("t", "pen", pos, quat, 3)
+    assert tip_feedback(plain, TipFeedbackConfig()) is None  # off by default
+    with pytest.raises(DextagError, match="expected a writing target"):
+        tip_feedback(plain, TipFeedbackConfig(gain=1.0))

@@ -31,6 +31,10 @@ class Args:
     velocity_scale: float = 0.3  # xarm: fraction of the joint velocity limits the clamp allows
     out: Path | None = None  # JSON with the stage table and per-attempt results
     writing_png: Path | None = None  # sim, writing target: planned vs written tip path of every attempt
+    tip_feedback: float = 0.0  # writing target: integral gain (1/s) shifting the commanded path so the pen tip
+    # lands on the letters (`deploy.tip_feedback`; needs the object pose; 0: off, the paper's student alone)
+    tip_feedback_p: float = 0.0  # with --tip-feedback: proportional term (m of shift per m of tip error)
+    tip_feedback_max: float = 0.05  # m, the largest shift
     seed: int = 0
 
 
@@ -40,6 +44,7 @@ def main(argv: list[str]) -> int:
     from dextag.deploy.metrics import STAGES, format_stage_table
     from dextag.deploy.onnx_io import OnnxPolicy
     from dextag.deploy.run import SimSessionConfig, load_target, run_hardware, run_sim
+    from dextag.deploy.tip_feedback import TipFeedbackConfig
 
     import torch
 
@@ -64,6 +69,7 @@ def main(argv: list[str]) -> int:
                                                   args.start_from)
             print(f"start: the palm placed relative to the object as in {args.start_from}:{start_id} (frame 0)")
         cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed, start_qpos=start,
+                               tip_feedback=TipFeedbackConfig(args.tip_feedback, args.tip_feedback_p, args.tip_feedback_max),
                                robot=SimRobotConfig(latency_steps=args.latency_steps, joint_noise_std=args.joint_noise,
                                                     placement_offset=args.offset, seed=args.seed))
         results, table = run_sim(policy, target, cfg)

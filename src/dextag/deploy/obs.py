@@ -6,7 +6,7 @@
   (q, q̇, action) oldest first. After reset the history holds (q₀, 0, a₀) and last action a₀ = the
   action that commands q₀ (the env's reset);
 - `student_future` (1, 16, 7): target object frames k+2, …, k+32 (clamped to the last), position minus
-  the current wrist position, world quaternion;
+  the current wrist position, world quaternion (positions shifted by `path_offset`, zero unless set);
 - `student_points` (1, P, 3): the cloud (world) minus the current wrist position.
 Actions map to joint targets linearly over [ctrl_low, ctrl_high] (the env's absolute action mode).
 The wrist pose comes from the robot (sim) or from `wrist_fk(q) -> (pos, quat)` (hardware).
@@ -51,6 +51,7 @@ class StudentObsBuilder:
         self.history = np.zeros((CRITIC_HISTORY, 3 * N_ACTIONS))
         self.last_action = np.zeros(N_ACTIONS)
         self.pending: np.ndarray | None = None
+        self.path_offset = np.zeros(3)  # m, added to the target positions (`deploy.tip_feedback`)
 
     @property
     def length(self) -> int:
@@ -86,7 +87,7 @@ class StudentObsBuilder:
         student = np.concatenate([state.qpos, state.qvel, wrist_pos, wrist_quat, self.last_action,
                                   self.history.reshape(-1)])
         idx = np.minimum(step + FUTURE_OFFSETS, self.length - 1)
-        future = np.concatenate([self.traj_pos[idx] - wrist_pos, self.traj_quat[idx]], axis=-1)
+        future = np.concatenate([self.traj_pos[idx] + self.path_offset - wrist_pos, self.traj_quat[idx]], axis=-1)
         obs = {"student": student[None].astype(np.float32), "student_future": future[None].astype(np.float32)}
         if cloud is not None:
             obs["student_points"] = (cloud.points - wrist_pos)[None].astype(np.float32)

@@ -14,6 +14,7 @@ from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
 from dextag.deploy.robot import PointCloud
 from dextag.deploy.safety import SafetyLimits
 from dextag.deploy.sim_robot import SimPointCloud, SimRobot, SimRobotConfig
+from dextag.deploy.tip_feedback import TipFeedback, TipFeedbackConfig
 from dextag.traj.io import pen_tip_local
 
 
@@ -27,6 +28,7 @@ class Target:
     quat: np.ndarray  # (T,4) wxyz
     functional_start: int  # first frame of the functional phase (Grasp pose is scored there)
     pen_down: np.ndarray | None = None  # (T,) bool: a writing target's tip is on the table (`dextag traj pen`)
+    functional: np.ndarray | None = None  # (T,) bool: the functional-phase frames
 
 
 def load_target(path: Path, demo_id: str | None = None) -> Target:
@@ -45,7 +47,7 @@ def load_target(path: Path, demo_id: str | None = None) -> Target:
     func = np.flatnonzero(phase == PHASES.index("functional"))
     down = d.extras.get("pen_down") if d.extras else None
     return Target(demo_id, d.object, d.object_pos, d.object_quat, int(func[0]) if len(func) else d.num_frames // 2,
-                  None if down is None else np.asarray(down).astype(bool))
+                  None if down is None else np.asarray(down).astype(bool), phase == PHASES.index("functional"))
 
 
 @dataclass
@@ -59,6 +61,7 @@ class SimSessionConfig:
     video_every: int = 2  # frames
     seed: int = 0
     start_qpos: np.ndarray | None = None  # (27,) rad arm + hand at the start (`deploy.start`); None: `home`
+    tip_feedback: TipFeedbackConfig = field(default_factory=TipFeedbackConfig)  # writing targets (opt-in)
 
 
 @dataclass
@@ -124,9 +127,12 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         frames: list[np.ndarray] = []
         renderer = _renderer(model) if (cfg.video is not None and k == 0) else None
         ink = None if target.pen_down is None else WritingView(target)
+        feedback = tip_feedback(target, cfg.tip_feedback)
 
         def on_step(step, _state):
             poses.append(robot.object_pose())
+            if feedback is not None:  # the robot is now at target frame step + 1
+                obs.path_offset = feedback.update(step + 1, *poses[-1])
             if ink is not None:
                 ink.write(*poses[-1])
             if renderer is not None and step % cfg.video_every == 0:
@@ -152,6 +158,18 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         if stage == 3:
             break
     return results, stage_table({target.demo_id: [r.stage for r in results]})
+
+
+def tip_feedback(target: Target, cfg: TipFeedbackConfig) -> TipFeedback | None:
+    """The tip feedback of a writing target (None when off or not a writing target)."""
+    from dextag.errors import DextagError
+
+    if cfg.gain <= 0:
+        return None
+    if target.pen_down is None or target.functional is None or not target.functional.any():
+        raise DextagError(f"{target.demo_id}:tip_feedback: expected a writing target (pen_down and a functional "
+                          "phase, `dextag traj pen`), found none")
+    return TipFeedback(cfg, target.pos, target.quat, target.functional, pen_tip_local(target.object))
 
 
 def _renderer(model):
