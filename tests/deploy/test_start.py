@@ -47,6 +47,10 @@ def test_the_palm_keeps_the_demos_pose_relative_to_a_moved_object(setup):
     same, demo_id = demo_relative_start(model, ref.object_pos[0], ref.object_quat[0], path)
     assert demo_id == "rec0"
     np.testing.assert_allclose(same, q_ref, atol=1e-3)
+    named, _ = demo_relative_start(model, ref.object_pos[0], ref.object_quat[0], path, "rec0")  # --start-id
+    np.testing.assert_array_equal(named, same)
+    with pytest.raises(DextagError, match="expected a demo id"):
+        demo_relative_start(model, ref.object_pos[0], ref.object_quat[0], path, "nope")
     # turned 0.3 rad about z and moved 3 cm / -2 cm: the palm turns and moves with it (hand joints unchanged)
     yaw = np.array([math.cos(0.15), 0.0, 0.0, math.sin(0.15)])
     c, s = math.cos(0.3), math.sin(0.3)

@@ -26,6 +26,7 @@ class Args:
     video: Path | None = None  # sim: MP4 of the first attempt
     start_from: Path | None = None  # sim: retargeted references; start the robot where the closest-oriented one
     # started relative to the object (`deploy.start`), as in the student's training; default: the `home` keyframe
+    start_id: str | None = None  # sim, with --start-from: that reference's start instead of the closest-oriented
     dry_run: bool = False  # xarm: never import the SDKs or move anything; log commands
     xarm_ip: str = "192.168.1.185"
     velocity_scale: float = 0.3  # xarm: fraction of the joint velocity limits the clamp allows
@@ -66,7 +67,7 @@ def main(argv: list[str]) -> int:
             from dextag.deploy.start import demo_relative_start
 
             start, start_id = demo_relative_start(sim_scene(target.object), target.pos[0], target.quat[0],
-                                                  args.start_from)
+                                                  args.start_from, args.start_id)
             print(f"start: the palm placed relative to the object as in {args.start_from}:{start_id} (frame 0)")
         cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed, start_qpos=start,
                                tip_feedback=TipFeedbackConfig(args.tip_feedback, args.tip_feedback_p, args.tip_feedback_max),

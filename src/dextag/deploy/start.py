@@ -39,15 +39,18 @@ def palm_pose(model: mujoco.MjModel, q_arm: np.ndarray, q_hand: np.ndarray) -> t
     return data.xpos[body].copy(), data.xquat[body].copy()
 
 
-def demo_relative_start(model: mujoco.MjModel, object_pos, object_quat, refs_path: Path) -> tuple[np.ndarray, str]:
+def demo_relative_start(model: mujoco.MjModel, object_pos, object_quat, refs_path: Path,
+                        demo_id: str | None = None) -> tuple[np.ndarray, str]:
     """(27,) arm + hand joints that place the palm relative to the object (`object_pos` (3,), `object_quat`
-    (4,) wxyz, world) as the closest-oriented reference of `refs_path` did at its first frame; and that
-    reference's id."""
+    (4,) wxyz, world) as the closest-oriented reference of `refs_path` (or the reference `demo_id`) did at its
+    first frame; and that reference's id."""
     from dextag.data.store import open_dataset
 
     ds = open_dataset(refs_path)
+    if demo_id is not None and demo_id not in ds.demo_ids:
+        raise DextagError(f"{refs_path}:{demo_id}: expected a demo id of the references, found none such")
     best = None
-    for demo_id in ds.demo_ids:
+    for demo_id in [demo_id] if demo_id is not None else ds.demo_ids:
         d = ds.load(demo_id)
         if not d.is_reference:
             raise DextagError(f"{refs_path}:{demo_id}:arm_qpos: expected retargeted references (`dextag retarget`), "
