@@ -69,3 +69,38 @@ def test_arm_tracking_recovers_a_reachable_path_from_a_far_start():
         assert not bad.any()
         assert float(pe.max()) < cfg.arm_ik.reach_pos_tol and float(re.max()) < cfg.arm_ik.reach_rot_tol
         assert float((q[1:] - q[:-1]).abs().max()) <= cfg.max_joint_jump + 1e-9
+
+
+def test_branch_choice_fewest_bad_then_travel_tolerance_then_home():
+    import torch
+
+    from dextag.retarget.reference import _choose_branch
+
+    n_bad = torch.tensor([[0.0, 0.0, 0.0, 2.0], [1.0, 3.0, 1.0, 1.0]])
+    travel = torch.tensor([[10.0, 10.5, 12.0, 1.0], [5.0, 1.0, 5.4, 9.0]])
+    home = torch.tensor([[3.0, 1.0, 0.5, 0.0], [2.0, 0.0, 1.0, 0.1]])
+    # demo 0: branch 3 has bad frames; 0 and 1 are within 10 % of the least travel (10), 2 is not: 1 is nearer home
+    # demo 1: branches 0, 2, 3 have the fewest bad frames; 0 and 2 within 10 % of 5 (3 is not): 2 is nearer home
+    assert _choose_branch(n_bad, travel, home, 0.1).tolist() == [1, 2]
+    assert _choose_branch(n_bad, travel, home, 0.0).tolist() == [0, 0]  # no tolerance: least travel
+
+
+def test_variants_with_the_same_start_share_an_arm_branch():
+    """Two palm paths with the same first half (the same start) and different endings retarget to the same
+    frame-0 arm posture."""
+    import torch
+
+    from dextag.geometry import mat_to_quat
+    from dextag.retarget.kinematics import XARM_HOME
+    from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch
+
+    _, arm = default_chains()
+    t = torch.linspace(0, 1, 40, dtype=torch.float64)[:, None]
+    home = torch.tensor(XARM_HOME, dtype=torch.float64)
+    common = home + 0.3 * t[:20] * torch.tensor([1.0, 0.5, 0, 0.5, 0, 0.5, 1.0], dtype=torch.float64)
+    ends = [common[-1] + 0.2 * t[:20] * torch.tensor(d, dtype=torch.float64)
+            for d in ([0, 0.3, 0, 0.2, 0, 0, 0.5], [0.4, 0, 0, 0, 0, 0.3, 0])]
+    poses = [arm.fk(torch.cat([common, e]))[:2] for e in ends]
+    out = retarget_arm_batch([p.numpy() for p, _ in poses], [mat_to_quat(r).numpy() for _, r in poses], arm,
+                             RetargetConfig())
+    torch.testing.assert_close(out[0][0][:10], out[1][0][:10], atol=0.02, rtol=0)

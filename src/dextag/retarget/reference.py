@@ -42,6 +42,10 @@ class RetargetConfig:
     arm_ik: ArmIKConfig = field(default_factory=ArmIKConfig)
     smooth_window: int = 5  # frames of the moving average
     arm_seeds: int = 16  # IK branches tried from frame 0 (home + random postures); the best one is kept
+    # branches within this share of the least joint travel count as equally good; of them the one whose frame-0
+    # posture is nearest home wins. Least travel alone flipped the arm between two branches whose travel differs
+    # by 0.5 % among variants of one demo (the same first frames), and a teacher scored 68 % on one, 23 % on the other
+    arm_travel_tolerance: float = 0.5
     arm_track_iters: int = 4  # solver iterations per frame while tracking, warm-started from the last frame
     arm_track_reg: float = 1e-3  # pull toward the previous frame's joints while tracking (continuity)
     arm_posture_pull: float = 0.02  # per frame, fraction of the way back to the start posture (null space)
@@ -220,6 +224,16 @@ def _arm_seeds(arm: ArmChain, n: int, seed: int = 0) -> Tensor:
     return torch.cat([torch.tensor(XARM_HOME, dtype=F64)[None], rand])
 
 
+def _choose_branch(n_bad: Tensor, travel: Tensor, home_distance: Tensor, tolerance: float) -> Tensor:
+    """(B,) index of the branch per demo from (B,S) unreachable-frame counts, joint travel and frame-0 distance
+    from home: the fewest bad frames, then travel within (1 + tolerance) x the least, then nearest home."""
+    inf = torch.tensor(float("inf"), dtype=travel.dtype)
+    fewest = n_bad == n_bad.min(1, keepdim=True).values
+    least = torch.where(fewest, travel, inf).min(1, keepdim=True).values
+    near = fewest & (travel <= least * (1.0 + tolerance))
+    return torch.where(near, home_distance, inf).argmin(1)
+
+
 def _pad_time(x: list[Tensor]) -> Tensor:
     """Sequences (T_i,…) -> (B,T_max,…), each padded by repeating its last frame."""
     t_max = max(len(v) for v in x)
@@ -247,7 +261,9 @@ def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray]
     1. frame 0 is solved from `arm_seeds` start postures (the redundant 7-DoF arm has many IK branches);
     2. every branch is tracked through time, frame t warm-started from and pulled toward frame t-1 (one
        branch, continuous), all demos x branches in one batch, so the sequential loop costs T small solves;
-    3. per demo the branch with the fewest unreachable frames wins (ties: least joint travel);
+    3. per demo the branches with the fewest unreachable frames are kept, then those within
+       `arm_travel_tolerance` of the least joint travel; of them the one nearest home at frame 0 wins (the same
+       first frames give the same branch);
     4. a smoothing pass toward the moving average, kept on frames it moves by <= `arm_smooth_max`;
     Frames left unreachable are reported, not patched from another branch (that would be a jump).
     """
@@ -282,7 +298,8 @@ def retarget_arm_batch(wrist_pos: list[np.ndarray], wrist_quat: list[np.ndarray]
     dips = _under_clearance(origins, axes, cfg.arm_ik).reshape(pe.shape)
     n_bad = ((_unreachable(pe, re, cfg.arm_ik) | dips) & valid[:, None]).sum(-1).double()
     travel = ((qs[:, :, 1:] - qs[:, :, :-1]).abs().sum(-1) * valid[:, None, 1:]).sum(-1)
-    best = (n_bad + travel / (1.0 + travel.max())).argmin(1)  # fewest unreachable frames, then least travel
+    best = _choose_branch(n_bad, travel, (qs[:, :, 0] - torch.tensor(XARM_HOME, dtype=F64)).abs().sum(-1),
+                          cfg.arm_travel_tolerance)
     out = []
     smooth = replace(cfg.arm_ik, iters=max(cfg.arm_ik.iters // 3, 5))
     for i, n in enumerate(lengths):
