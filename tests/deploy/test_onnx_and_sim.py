@@ -143,6 +143,16 @@ def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys,
     assert (tmp_path / "w.png").stat().st_size > 1000
 
 
+def test_sim_robot_noslip_option_leaves_the_callers_model_alone(scene_model):
+    from dextag.deploy.sim_robot import SimRobot, SimRobotConfig
+
+    robot = SimRobot(scene_model, SimRobotConfig(noslip_iterations=10))
+    assert robot.model.opt.noslip_iterations == 10 and scene_model.opt.noslip_iterations == 0
+    robot.reset()
+    robot.send(robot.read().qpos)
+    assert robot.time() > 0 and SimRobot(scene_model).model is scene_model  # default: the training physics
+
+
 def test_deploy_cli_tip_feedback_on_a_writing_target(tmp_path, capsys, exported):
     from dextag.cli import main
 

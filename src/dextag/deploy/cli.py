@@ -22,6 +22,7 @@ class Args:
     attempts: int = 3  # sim: best-of-N protocol
     latency_steps: int = 0  # sim: command latency in control periods
     joint_noise: float = 0.0  # sim: joint reading noise, rad
+    noslip: int = 0  # sim: MuJoCo noslip iterations (no contact creep in the grasp); 0: the training physics
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sim: object placement offset dx m, dy m, dyaw rad
     video: Path | None = None  # sim: MP4 of the first attempt
     start_from: Path | None = None  # sim: retargeted references; start the robot where the closest-oriented one
@@ -72,6 +73,7 @@ def main(argv: list[str]) -> int:
         cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed, start_qpos=start,
                                tip_feedback=TipFeedbackConfig(args.tip_feedback, args.tip_feedback_p, args.tip_feedback_max),
                                robot=SimRobotConfig(latency_steps=args.latency_steps, joint_noise_std=args.joint_noise,
+                                                    noslip_iterations=args.noslip,
                                                     placement_offset=args.offset, seed=args.seed))
         results, table = run_sim(policy, target, cfg)
         for i, r in enumerate(results):

@@ -11,6 +11,7 @@ wrist camera, `dextag.sensors.camera`).
 from __future__ import annotations
 
 import collections
+import copy
 from dataclasses import dataclass
 
 import mujoco
@@ -34,12 +35,19 @@ class SimRobotConfig:
     object_joint: str = "object_free"
     object_body: str = "object"
     home_key: str = "home"
+    # MuJoCo's soft contacts let a held object creep: a student's pen slid ~1 mm/s in its grasp until it fell
+    # (12 mm over 14 s of writing). > 0 runs that many noslip iterations per step (static friction without creep,
+    # closer to a real grasp); 0 is the training physics
+    noslip_iterations: int = 0
 
 
 class SimRobot:
     joint_names = JOINT_NAMES
 
     def __init__(self, model: mujoco.MjModel, cfg: SimRobotConfig = SimRobotConfig()):
+        if cfg.noslip_iterations:  # a copy: the caller's model keeps its options
+            model = copy.copy(model)
+            model.opt.noslip_iterations = cfg.noslip_iterations
         self.model, self.cfg = model, cfg
         self.data = mujoco.MjData(model)
         self.rng = np.random.default_rng(cfg.seed)
