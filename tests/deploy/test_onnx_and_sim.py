@@ -123,14 +123,22 @@ def test_sim_point_cloud_sees_the_pen_from_the_home_pose(scene_model):
     assert (np.abs(cloud.points[:, 1]) < 0.02).mean() > 0.2  # points concentrate on the pen (y ~ 0)
 
 
-def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys, exported):
+def _short_writing_target(tmp_path):
+    """A quick `dextag traj pen` target writing "I"."""
     from dextag.cli import main
 
-    _, path = exported
     traj = tmp_path / "i.h5"
     assert main(["traj", "pen", "--out", str(traj), "--plan.text", "I", "--plan.hold-time", "0.1",
                  "--plan.transfer-time", "0.3", "--plan.transfer-speed", "0.5", "--plan.write-speed", "0.1",
                  "--plan.travel-speed", "0.2"]) == 0
+    return traj
+
+
+def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys, exported):
+    from dextag.cli import main
+
+    _, path = exported
+    traj = _short_writing_target(tmp_path)
     out_json = tmp_path / "stages.json"
     assert main(["deploy", "--robot", "sim", "--policy", str(path), "--traj", str(traj), "--attempts", "2",
                  "--out", str(out_json), "--writing-png", str(tmp_path / "w.png")]) == 0
@@ -157,10 +165,7 @@ def test_deploy_cli_tip_feedback_on_a_writing_target(tmp_path, capsys, exported)
     from dextag.cli import main
 
     _, path = exported
-    traj = tmp_path / "i.h5"
-    assert main(["traj", "pen", "--out", str(traj), "--plan.text", "I", "--plan.hold-time", "0.1",
-                 "--plan.transfer-time", "0.3", "--plan.transfer-speed", "0.5", "--plan.write-speed", "0.1",
-                 "--plan.travel-speed", "0.2"]) == 0
+    traj = _short_writing_target(tmp_path)
     out_json = tmp_path / "fb.json"
     assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1", "--tip-feedback", "3",
                  "--tip-feedback-p", "0.5", "--out", str(out_json)]) == 0
@@ -172,9 +177,7 @@ def test_deploy_dry_run_on_the_hardware_adapters(capsys, exported, tmp_path):
     from dextag.cli import main
 
     _, path = exported
-    traj = tmp_path / "i.h5"
-    main(["traj", "pen", "--out", str(traj), "--plan.text", "I", "--plan.hold-time", "0.1",
-          "--plan.transfer-time", "0.3", "--plan.transfer-speed", "0.5", "--plan.write-speed", "0.2"])
+    traj = _short_writing_target(tmp_path)
     code = main(["deploy", "--robot", "xarm", "--dry-run", "--policy", str(path), "--traj", str(traj)])
     text = capsys.readouterr().out
     assert "sent" in text and code == 0, text
