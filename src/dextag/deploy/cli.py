@@ -71,7 +71,8 @@ def main(argv: list[str]) -> int:
                                                   args.start_from, args.start_id)
             print(f"start: the palm placed relative to the object as in {args.start_from}:{start_id} (frame 0)")
         cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed, start_qpos=start,
-                               tip_feedback=TipFeedbackConfig(args.tip_feedback, args.tip_feedback_p, args.tip_feedback_max),
+                               tip_feedback=TipFeedbackConfig(args.tip_feedback, args.tip_feedback_p,
+                                                              args.tip_feedback_max),
                                robot=SimRobotConfig(latency_steps=args.latency_steps, joint_noise_std=args.joint_noise,
                                                     noslip_iterations=args.noslip,
                                                     placement_offset=args.offset, seed=args.seed))

@@ -72,10 +72,15 @@ def tool_point(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tensor, poi
     """exp(-scale |x - x_ref|) for the tool's functional point (the pen's tip): `point` (3,) m in the object frame,
     object poses (N,3)/(N,4) wxyz. The object terms let a long tool turn by tens of degrees, which moves its tip by
     centimetres (a pen teacher within the paper's limits wrote 25-38 mm off its words). Returns (N,)."""
+    return exp_kernel(tool_point_error(pos, quat, ref_pos, ref_quat, point), scale)
+
+
+def tool_point_error(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tensor, point: Tensor) -> Tensor:
+    """|x - x_ref| (N,) m for the object-frame `point` (3,) under object poses (N,3)/(N,4) wxyz and their references."""
     from dextag.geometry import quat_apply
 
     p = point.to(pos).expand_as(pos)
-    return exp_kernel(position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p)), scale)
+    return position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p))
 
 
 def object_rot_error(quat: Tensor, ref: Tensor, symmetry_axis: Tensor | None = None) -> Tensor:

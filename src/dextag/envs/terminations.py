@@ -21,8 +21,8 @@ from dextag.constants import (
     OBJECT_ROT_LIMIT_DEG,
     TABLE_FORCE_SCHEDULE,
 )
-from dextag.envs.rewards import fingertip_errors, object_rot_error, position_error
-from dextag.geometry import DEG, quat_apply
+from dextag.envs.rewards import fingertip_errors, object_rot_error, position_error, tool_point_error
+from dextag.geometry import DEG
 
 Tensor = torch.Tensor
 
@@ -81,8 +81,7 @@ def tool_point_mismatch(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Te
                         active: Tensor, limit: float) -> Tensor:
     """Where `active` (N,) bool: |x - x_ref| > limit (m) for the object-frame `point` (3,) under object poses
     (N,3)/(N,4) wxyz and their references. Returns (N,) bool (False where inactive)."""
-    p = point.to(pos).expand_as(pos)
-    return active & (position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p)) > limit)
+    return active & (tool_point_error(pos, quat, ref_pos, ref_quat, point) > limit)
 
 
 def arm_contact(arm_contact_force: Tensor) -> Tensor:

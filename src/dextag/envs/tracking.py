@@ -37,12 +37,12 @@ from dextag.constants import (
     SIM_DT,
     TACTILE_PIXELS,
 )
+from dextag.data.demo import PHASES
 from dextag.envs import augment as aug_lib
 from dextag.envs import rewards as R
 from dextag.envs import terminations as TERM
 from dextag.envs.completion import completion
 from dextag.envs.obs import HISTORY_STEP_DIM, check_variant, format_spec, group_shape, obs_spec
-from dextag.data.demo import PHASES
 from dextag.envs.reference import ReferenceSet
 from dextag.envs.state_bank import StateBank
 from dextag.errors import DextagError
