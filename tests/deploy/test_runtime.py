@@ -243,7 +243,14 @@ def test_writing_error_hand_cases():
     pos[2, 2] = 0.01
     w = writing_error(pos, quat, ref, quat, down, np.array([0.1, 0.0, 0.0]))
     assert w == {"pen_down_frames": 2, "written_share": 1.0, "tip_xy_error_mean_mm": 5.0, "tip_xy_error_p95_mm": 5.0,
-                 "tip_on_table_share": 0.5}
+                 "tip_on_table_share": 0.5, "letters_covered_share": 0.0}  # the ink 5 mm from the letters: > 3 mm
+    # ink on frames 0, 1 and 3 (2 mm up; frame 2 is 1 cm up), 5 mm from both planned points
+    assert writing_error(pos, quat, ref, quat, down, np.array([0.1, 0.0, 0.0]), cover_radius=0.006)[
+        "letters_covered_share"] == 1.0
+    far = ref.copy()
+    far[2] = [0.05, 0.0, 0.0]  # the second planned point 5 cm away: no ink near it
+    assert writing_error(pos, quat, far, quat, down, np.array([0.1, 0.0, 0.0]), cover_radius=0.006)[
+        "letters_covered_share"] == 0.5
     stopped = writing_error(pos[:2], quat[:2], ref, quat, down, np.array([0.1, 0.0, 0.0]))
     assert stopped["written_share"] == 0.5 and stopped["tip_on_table_share"] == 0.5  # the missed frame is not on it
     assert writing_error(pos, quat, ref, quat, np.zeros(T, bool), np.zeros(3)) == {"pen_down_frames": 0}

@@ -43,7 +43,7 @@ class Args:
 def main(argv: list[str]) -> int:
     import json
 
-    from dextag.deploy.metrics import STAGES, format_stage_table
+    from dextag.deploy.metrics import COVER_RADIUS, STAGES, format_stage_table
     from dextag.deploy.onnx_io import OnnxPolicy
     from dextag.deploy.run import SimSessionConfig, load_target, run_hardware, run_sim
     from dextag.deploy.tip_feedback import TipFeedbackConfig
@@ -89,7 +89,9 @@ def main(argv: list[str]) -> int:
                 print(f"  writing: {100 * w['written_share']:.0f} % of the {w['pen_down_frames']} pen-down frames "
                       f"before the first miss; on them the tip {w['tip_xy_error_mean_mm']} mm from the letters on "
                       f"average (95 %: {w['tip_xy_error_p95_mm']} mm), at the planned height "
-                      f"{100 * w['tip_on_table_share']:.0f} % of all pen-down frames")
+                      f"{100 * w['tip_on_table_share']:.0f} % of all pen-down frames; ink within "
+                      f"{1000 * COVER_RADIUS:.0f} mm of "
+                      f"{100 * w['letters_covered_share']:.0f} % of the letters")
         print(format_stage_table(table))
         if args.writing_png is not None and target.pen_down is not None:
             from dextag.constants import CONTROL_DT

@@ -77,13 +77,19 @@ def tracked_fraction(obj_pos, obj_quat, ref_pos, ref_quat, cfg: StageConfig = St
     return first_miss(obj_pos, obj_quat, ref_pos, ref_quat, cfg) / len(ref_pos)
 
 
+COVER_RADIUS = 0.003  # m: ink this close to a planned pen-down point covers it (`writing_error`)
+
+
 def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, table_tol: float = 0.005,
-                  until: int | None = None) -> dict:
+                  until: int | None = None, cover_radius: float = COVER_RADIUS) -> dict:
     """How well a pen attempt wrote: on the reference's pen-down frames (T,) bool, the xy distance between the
     written and the planned tip (`tip_local` (3,) m, object frame), mean and 95th percentile in mm, and the share of
     those frames with the written tip within `table_tol` m of its planned height (on the table, or above it).
     Only frames before `until` count (the first tracking miss: a dropped pen writes nothing; default: the
-    attempt's length): `written_share` says what share of the pen-down frames that is."""
+    attempt's length): `written_share` says what share of the pen-down frames that is.
+    `letters_covered_share`: the share of the planned pen-down tip points with ink within `cover_radius` m (xy),
+    ink being the attempt's tip on any frame before `until` within `table_tol` of the planned writing height. It
+    sees short or missing strokes, which the frame-by-frame error at the planned time does not."""
     from dextag.traj.path import point_world
 
     n = min(len(obj_pos), len(ref_pos), len(ref_pos) if until is None else until)
@@ -96,9 +102,15 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
     err = np.linalg.norm(written[:, :2] - planned[:, :2], axis=1)
     mean, p95 = (round(1000 * float(err.mean()), 1), round(1000 * float(np.percentile(err, 95)), 1)) if len(err) \
         else (None, None)
+    letters = point_world(np.asarray(ref_pos)[down], np.asarray(ref_quat)[down], tip_local)
+    tips = point_world(np.asarray(obj_pos)[:n], np.asarray(obj_quat)[:n], tip_local)
+    ink = tips[np.abs(tips[:, 2] - np.median(letters[:, 2])) < table_tol, :2]
+    covered = (np.linalg.norm(letters[:, None, :2] - ink[None], axis=-1).min(1) <= cover_radius).mean() if len(ink) \
+        else 0.0
     return {"pen_down_frames": int(down.sum()), "written_share": round(float(here.sum() / down.sum()), 4),
             "tip_xy_error_mean_mm": mean, "tip_xy_error_p95_mm": p95,
-            "tip_on_table_share": round(float((np.abs(written[:, 2] - planned[:, 2]) < table_tol).sum() / down.sum()), 4)}
+            "tip_on_table_share": round(float((np.abs(written[:, 2] - planned[:, 2]) < table_tol).sum() / down.sum()), 4),
+            "letters_covered_share": round(float(covered), 4)}
 
 
 def stage_table(attempts: dict[str, list[int]], max_attempts: int = 3) -> dict:
