@@ -10,7 +10,7 @@ import torch
 
 from dextag.data.demo import PHASES
 from dextag.data.store import open_dataset
-from dextag.deploy.run import pen_tip_local
+from dextag.traj.io import pen_tip_local
 from dextag.eval.rollout import rollout
 from dextag.rl.evaluate import eval_env
 from dextag.rl.train import load_policy
