@@ -97,13 +97,12 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
     if not down.any():
         return {"pen_down_frames": 0}
     here = down[:n]
-    written = point_world(np.asarray(obj_pos)[:n][here], np.asarray(obj_quat)[:n][here], tip_local)
-    planned = point_world(np.asarray(ref_pos)[:n][here], np.asarray(ref_quat)[:n][here], tip_local)
+    tips = point_world(np.asarray(obj_pos)[:n], np.asarray(obj_quat)[:n], tip_local)
+    letters = point_world(np.asarray(ref_pos)[down], np.asarray(ref_quat)[down], tip_local)
+    written, planned = tips[here], letters[:int(here.sum())]  # the pen-down frames before `until`, in order
     err = np.linalg.norm(written[:, :2] - planned[:, :2], axis=1)
     mean, p95 = (round(1000 * float(err.mean()), 1), round(1000 * float(np.percentile(err, 95)), 1)) if len(err) \
         else (None, None)
-    letters = point_world(np.asarray(ref_pos)[down], np.asarray(ref_quat)[down], tip_local)
-    tips = point_world(np.asarray(obj_pos)[:n], np.asarray(obj_quat)[:n], tip_local)
     ink = tips[np.abs(tips[:, 2] - np.median(letters[:, 2])) < table_tol, :2]
     covered = (np.linalg.norm(letters[:, None, :2] - ink[None], axis=-1).min(1) <= cover_radius).mean() if len(ink) \
         else 0.0
