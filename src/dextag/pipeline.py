@@ -18,6 +18,7 @@ from pathlib import Path
 import tyro
 
 from dextag.errors import DextagError
+from dextag.report import write_report
 from dextag.utils.atomic import write_text_atomic
 
 
@@ -42,9 +43,9 @@ class DemoConfig:
     """Task the teacher is trained on; default `<object>-pickup` (the short-horizon pickup task fits a CPU budget)."""
     train_budget: str = "49152"
     """PPO budget: a preset (smoke|cpu|gpu|paper) or env steps; 49152 = 16 iterations of 128 envs × 24 steps."""
-    action_mode: str = "residual"
-    """Teacher actions: `residual` (reference joints + correction) learns within a CPU demo budget;
-    `absolute` is the paper's setting and needs the `cpu`/`paper` budgets."""
+    preset: str = "cpu"
+    """Teacher recipe (`dextag train --preset`): `cpu` (residual actions, correlated exploration, no augmentation)
+    is the one measured to learn on a CPU; `paper` is the paper's settings."""
     distill_budget: str = "smoke"
     """DAgger budget preset."""
     seed: int = 0
@@ -83,8 +84,8 @@ def stages(cfg: DemoConfig) -> list[Stage]:
         Stage("scene", "scene picture with tactile points",
               ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], [s(o / "scene.png")]),
         Stage("train", "tactile-guided teacher (PPO)",
-              ["train", "--task", cfg.train_task or f"{cfg.object}-pickup", "--refs", s(refs), "--budget", cfg.train_budget,
-               "--action-mode", cfg.action_mode, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
+              ["train", "--task", cfg.train_task or f"{cfg.object}-pickup", "--refs", s(refs), "--preset", cfg.preset,
+               "--budget", cfg.train_budget, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
               [s(train)]),
         Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "3"],
               [s(train / "eval")]),
@@ -158,8 +159,6 @@ def run_stages(all_stages: list[Stage], out: Path, skip=(), redo=()) -> dict:
 def run(cfg: DemoConfig) -> dict:
     t0 = time.perf_counter()
     state = run_stages(stages(cfg), cfg.out, cfg.skip, cfg.redo)
-    from dextag.report import write_report
-
     report = write_report(cfg.out, state)
     print(f"report: {report} and {report.with_suffix('.html')} ({time.perf_counter() - t0:.0f} s this run)")
     return state

@@ -25,11 +25,12 @@ from pathlib import Path
 
 import tyro
 
+from dextag.errors import DextagError
 from dextag.pipeline import Stage, run_stages
 from dextag.utils.atomic import write_text_atomic
 
 PRESETS = {
-    # budget: (per-run budget, ablation seeds, retargeter splits, ablation tasks, scaling n list, oakink2 per object)
+    # budget: (per-run preset (`dextag train --preset`), ablation seeds, retargeter splits, ablation tasks, scaling n list, oakink2 per object)
     "cpu": ("cpu", 2, 1, ("pen-pickup", "hammer-pickup"), "1,5,all", (12, 12, 6)),
     "paper": ("paper", 5, 5, ("pen", "hammer"), "1,5,10,all", (93, 98, 13)),
 }
@@ -64,14 +65,14 @@ def stages(cfg: ReproduceConfig) -> list[Stage]:
     for task in ablation_tasks:
         obj = task.split("-")[0]
         out.append(Stage(f"ablation-{task}", f"Table I: reward ablation on {task}",
-                         ["experiment", "ablation", "--refs", s(o / "data" / f"{obj}_refs.h5"), "--object", task,
-                          "--seeds", s(seeds), "--budget", run_budget, "--out", s(o / f"ablation_{task}"), *dispatch],
+                         ["experiment", "ablation", "--refs", s(o / "data" / f"{obj}_refs.h5"), "--task", task,
+                          "--seeds", s(seeds), "--preset", run_budget, "--out", s(o / f"ablation_{task}"), *dispatch],
                          [s(o / f"ablation_{task}")]))
     for obj in ("pen", "hammer"):
         refs = s(o / "data" / f"{obj}_refs.h5")
         out.append(Stage(f"splits-{obj}", f"Tables III + IV: retargeter and controller splits ({obj})",
-                         ["experiment", "splits", "--student", "--refs", refs, "--object", obj, "--splits", s(splits),
-                          "--budget", run_budget, "--out", s(o / f"splits_{obj}"), *dispatch], [s(o / f"splits_{obj}")]))
+                         ["experiment", "splits", "--student", "--refs", refs, "--task", obj, "--splits", s(splits),
+                          "--preset", run_budget, "--out", s(o / f"splits_{obj}"), *dispatch], [s(o / f"splits_{obj}")]))
     oak_root = cfg.oakink2 or o / "oakink2_fixtures"
     oak_demos, oak_refs = o / "data" / "oakink2.h5", o / "data" / "oakink2_refs.h5"
     if cfg.oakink2 is None:
@@ -85,7 +86,7 @@ def stages(cfg: ReproduceConfig) -> list[Stage]:
         Stage("oakink2-retarget", "retarget OakInk2", ["retarget", s(oak_demos), "--out", s(oak_refs)], [s(oak_refs)]),
         Stage("scaling", "Table V: OakInk2 scaling vs ManipTrans-style baseline",
               ["experiment", "scaling", "--refs", s(oak_refs), "--objects", "cup,spoon,stick", "--n", scaling_n,
-               "--method", "dextag,maniptrans", "--budget", run_budget, "--out", s(o / "scaling"), *dispatch],
+               "--method", "dextag,maniptrans", "--preset", run_budget, "--out", s(o / "scaling"), *dispatch],
               [s(o / "scaling")]),
     ]
     return out
@@ -105,8 +106,6 @@ def write_summary(cfg: ReproduceConfig, state: dict) -> Path:
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(ReproduceConfig, args=argv, description=__doc__.splitlines()[0])
     if cfg.budget not in PRESETS:
-        from dextag.errors import DextagError
-
         raise DextagError(f"--budget: expected one of {', '.join(PRESETS)}, found {cfg.budget!r}")
     state = run_stages(stages(cfg), cfg.out, cfg.skip, cfg.redo)
     print(f"report: {write_summary(cfg, state)}")

@@ -93,16 +93,18 @@ def test_scaled_augmentation_ranges():
     assert cfg.scaled(1.0) == cfg
 
 
-def test_train_config_passes_the_augmentation_scale_to_the_env(tmp_path):
+def test_train_config_checks_the_augmentation_ranges(tmp_path):
     import dataclasses
 
     from dextag.rl.config import TrainConfig
 
-    cfg = TrainConfig(refs="x.h5", task="pen-pickup", augment_scale=-1.0)
+    cfg = TrainConfig(refs="x.h5", task="pen-pickup")
+    cfg.env.augment = dataclasses.replace(cfg.env.augment, yaw=-1.0)
     import pytest
 
     from dextag.errors import DextagError
 
-    with pytest.raises(DextagError, match="augment-scale"):
+    with pytest.raises(DextagError, match="augment"):
         cfg.check()
-    assert dataclasses.replace(cfg, augment_scale=0.0).check() is None
+    cfg.env.augment = A.AugmentConfig().scaled(0.0)
+    assert cfg.check() is None

@@ -1,6 +1,7 @@
 """rsl_rl's VecEnv contract end to end: 3 PPO iterations of OnPolicyRunner on the tracking env."""
 
 import copy
+import dataclasses
 
 import torch
 
@@ -39,7 +40,8 @@ def test_the_ppo_issue_models_consume_the_env_groups(make_env, hold_refs, tmp_pa
     from rsl_rl.runners import OnPolicyRunner
 
     for variant in ("full", "no_tactile"):
-        cfg = config.TrainConfig(variant=variant, num_envs=4, steps_per_env=4, budget="smoke")
+        cfg = config.TrainConfig(env=dataclasses.replace(config.train_env_config(), variant=variant), num_envs=4,
+                                 steps_per_env=4, budget="smoke")
         cfg.model = dataclasses.replace(cfg.model, actor_hidden=(32,), critic_hidden=(32,), tactile_hidden=16,
                                         tactile_latent=8, tcn_channels=8, tcn_latent=8)
         env = make_env(hold_refs(m=1, length=30), num_envs=4, variant=variant)

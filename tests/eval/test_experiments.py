@@ -12,10 +12,11 @@ import pytest
 
 from dextag.errors import DextagError
 from dextag.eval import experiments
+from dextag.eval import cli as experiment_cli
 from dextag.eval.cli import main as experiment_main
 
 TOY = Path(__file__).parents[1] / "rl"
-COMMON = ["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", "8", "--model", "small",
+COMMON = ["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", "8", 
           "--budget", str(8 * 24 * 2)]
 
 
@@ -45,7 +46,7 @@ def test_ablation_report_and_resume(tmp_path, capsys):
 
 def test_splits_report(tmp_path, monkeypatch):
     ids = [f"d{i}" for i in range(10)]
-    monkeypatch.setattr(experiments, "reference_ids", lambda refs: ids)
+    monkeypatch.setattr(experiment_cli, "reference_ids", lambda refs: ids)
     out = tmp_path / "spl"
     assert experiment_main(["splits", *COMMON, "--ratios", "1:9,9:1", "--splits", "1", "--out", str(out)]) == 0
     split = json.loads((out / "splits" / "r1-9__k0.json").read_text())
@@ -99,10 +100,11 @@ def test_ablation_through_a_real_ray_cluster_matches_the_local_pool(tmp_path, mo
 
 
 def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
-    import dextag.rl.distill as distill
+    import dextag.eval.student as distill
+    from dextag.rl.distill_config import DISTILL_BUDGETS
 
     ids = [f"d{i}" for i in range(10)]
-    monkeypatch.setattr(experiments, "reference_ids", lambda refs: ids)
+    monkeypatch.setattr(experiment_cli, "reference_ids", lambda refs: ids)
     calls = []
 
     def fake_distill_split(teacher_run, split, out, cfg, progress=False):
@@ -117,7 +119,7 @@ def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
     argv = ["splits", *COMMON, "--ratios", "1:9", "--splits", "1", "--out", str(out), "--student",
             "--distill-iterations", "2", "--distill-budget", "smoke"]
     assert experiment_main(argv) == 0
-    assert calls == [("r1-9__k0", "r1-9__k0.json", 2, distill.DISTILL_BUDGETS["smoke"][1])]  # preset + iterations
+    assert calls == [("r1-9__k0", "r1-9__k0.json", 2, DISTILL_BUDGETS["smoke"][1])]  # preset + iterations
     assert "| 1:9 | 0 | 50.0 / 25.0 | 75.0 / 50.0 |" in (out / "report.md").read_text()
     assert experiment_main(argv) == 0  # resumed: the finished split is read back, not distilled again
     assert len(calls) == 1

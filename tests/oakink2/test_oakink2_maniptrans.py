@@ -8,28 +8,29 @@ import pytest
 import torch
 
 from dextag.envs import maniptrans as mt
+from dextag.envs import rewards as R
 from dextag.envs.terminations import TerminationLimits
 
 
 def test_contact_weight_is_full_within_2cm_and_zero_beyond_3cm():
     d = torch.tensor([[0.0, 0.02, 0.025, 0.03, 0.05]])
-    np.testing.assert_allclose(mt.contact_weight(d).numpy(), [[1.0, 1.0, 0.5, 0.0, 0.0]], atol=1e-6)
+    np.testing.assert_allclose(R.contact_weight(d).numpy(), [[1.0, 1.0, 0.5, 0.0, 0.0]], atol=1e-6)
 
 
 def test_contact_force_reward_hand_computed():
     force = torch.tensor([[2.0, 1.0, 0.0, 0.0, 4.0], [0.0, 0.0, 0.0, 0.0, 0.0]])
     weight = torch.tensor([[1.0, 0.5, 1.0, 1.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]])
-    r = mt.contact_force_reward(force, weight)
+    r = R.contact_force(force, weight)
     assert r[0].item() == pytest.approx(math.exp(-1.0 / (2.5 + 1e-5)), rel=1e-6)
     assert r[1].item() == pytest.approx(0.0, abs=1e-30)  # no weighted force -> exp(-1e5)
 
 
 def test_fingertip_weighted_kernel():
     ref = torch.zeros(1, 5, 3)
-    assert mt.fingertip_weighted(ref, ref).item() == pytest.approx(3.65)
+    assert R.fingertip_weighted(ref, ref).item() == pytest.approx(3.65)
     fp = ref.clone()
     fp[0, 0, 0] = 0.01  # thumb 1 cm off: 0.9 exp(-1)
-    assert mt.fingertip_weighted(fp, ref).item() == pytest.approx(0.9 * math.exp(-1.0) + 2.75, rel=1e-6)
+    assert R.fingertip_weighted(fp, ref).item() == pytest.approx(0.9 * math.exp(-1.0) + 2.75, rel=1e-6)
 
 
 def test_tightening_schedule_goes_from_1_to_0_7():
@@ -54,11 +55,14 @@ def test_contact_miss_termination():
 
 
 def test_weights_switch_off_tactile_and_stability_terms():
-    w = mt.ManipTransWeights()
+    from dextag.rl.tasks import make_config
+
+    w = mt.maniptrans_weights()
     assert (w.tactile_prox, w.tactile_sim, w.action_rate, w.joint_vel, w.fingertip_pos) == (0, 0, 0, 0, 0)
     assert (w.object_pos, w.object_rot, w.wrist_pos, w.wrist_rot, w.contact_force) == (5.0, 1.0, 0.1, 0.6, 1.0)
-    cfg = mt.maniptrans_env_config(mt.TrackingEnvConfig(variant="full"))
-    assert cfg.variant == "no_tactile" and isinstance(cfg.rewards, mt.ManipTransWeights) and cfg.rsi_max_start == 0.98
+    cfg = make_config("cup", baseline="maniptrans")
+    assert cfg.env.variant == "no_tactile" and cfg.env.rewards == w and cfg.env.rsi_max_start == 0.98
+    assert cfg.env_class == "maniptrans" and not cfg.env.tactile_input
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +87,8 @@ def _env(pen, num_envs=2, length=8, mode="train"):
                              object_parts=pen.obj.parts)
     names = be.hand_body_names
     pts = SimpleNamespace(body=list(names), pos=np.zeros((len(names), 3)), pixel=np.arange(len(names)) * 7)
-    cfg = TrackingEnvConfig(num_envs=num_envs, mode=mode, print_spec=False, augment=AugmentConfig(enabled=False))
+    cfg = TrackingEnvConfig(num_envs=num_envs, mode=mode, print_spec=False, augment=AugmentConfig(enabled=False),
+                            variant="no_tactile", rewards=mt.maniptrans_weights(), tactile_input=False)
     return mt.ManipTransEnv(cfg, refs, backend=be, ctrl_range=pen.sim_model.model.actuator_ctrlrange,
                             tactile_sensor=TactileSensor(pts, pen.obj, body_names=names),
                             symmetry_axis=pen.obj.symmetry_axis, pivot=_joint1_pivot(pen.sim_model.model))

@@ -1,6 +1,7 @@
 """Scaling experiment: partition, the paper's aggregates (checked on the paper's own numbers), the table
 and a resumable end-to-end pass with a stand-in trainer."""
 
+import dataclasses
 import json
 import math
 
@@ -9,6 +10,8 @@ import pytest
 
 from dextag.errors import DextagError
 from dextag.eval import scaling as sc
+from dextag.rl.config import TrainConfig, config_to_dict
+from dextag.rl.tasks import MANIPTRANS_FIELDS, make_config
 
 PAPER_COUNTS = {"cup": 93, "spoon": 98, "stick": 13}
 
@@ -97,7 +100,7 @@ def test_experiment_end_to_end_with_a_stand_in_trainer_resumes_from_saved_groups
         path.write_text(json.dumps(result.__dict__))
         return result
 
-    cfg = sc.ScalingConfig(refs=refs_file, objects="cup,stick", n="1,2,all", method="dextag,maniptrans",
+    cfg = sc.ScalingConfig(train=TrainConfig(refs=str(refs_file)), objects="cup,stick", n="1,2,all", method="dextag,maniptrans",
                            out=tmp_path / "out", runs=tmp_path / "runs")
     report = sc.run_experiment(cfg, runner=fake_runner)
     # cup: 3 singles, n=2 -> a pair + a single (already trained), all(3); stick: 2 singles, n=2 == all;
@@ -119,19 +122,33 @@ def test_experiment_end_to_end_with_a_stand_in_trainer_resumes_from_saved_groups
 
 def test_unknown_method_and_missing_references_are_clear_errors(refs_file, tmp_path):
     with pytest.raises(DextagError, match="--method: expected one or more of dextag, maniptrans"):
-        sc.run_experiment(sc.ScalingConfig(refs=refs_file, method="hot", out=tmp_path))
+        sc.run_experiment(sc.ScalingConfig(train=TrainConfig(refs=str(refs_file)), method="hot", out=tmp_path))
     with pytest.raises(DextagError, match="expected retargeted references of spoon"):
-        sc.run_experiment(sc.ScalingConfig(refs=refs_file, objects="spoon", out=tmp_path), runner=lambda *a: None)
+        sc.run_experiment(sc.ScalingConfig(train=TrainConfig(refs=str(refs_file)), objects="spoon",
+                                           out=tmp_path), runner=lambda *a: None)
 
 
-def test_each_method_trains_through_rl_train_with_its_env_factory(tmp_path):
-    cfg = sc.ScalingConfig(refs=tmp_path / "refs.h5", budget="smoke", model="small", action_mode="residual")
-    for method, factory in (("dextag", "dextag.rl.env_factory:make_env"),
-                            ("maniptrans", "dextag.envs.maniptrans:make_env")):
-        tcfg = sc.train_config(cfg, method, "cup", tmp_path / "split.json")
-        assert tcfg.env_factory == factory and tcfg.variant == "no_tactile"  # OakInk2 has no tactile signal
-        assert tcfg.task == "cup" and tcfg.split == str(tmp_path / "split.json") and tcfg.action_mode == "residual"
-        tcfg.check()
+def _leaves(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        out.update(_leaves(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+    return out
+
+
+def test_both_methods_come_from_one_factory_and_differ_only_where_the_baseline_says(tmp_path):
+    cfg = sc.ScalingConfig(train=make_config("pen", preset="smoke"))
+    ours, theirs = (_leaves(config_to_dict(sc.train_config(cfg, m, "cup", tmp_path / "split.json")))
+                    for m in ("dextag", "maniptrans"))
+    differ = {k for k in ours if ours[k] != theirs[k]}
+    declared = lambda k: any(k == f or k.startswith(f + ".") for f in MANIPTRANS_FIELDS)  # noqa: E731
+    assert differ and all(declared(k) for k in differ), sorted(k for k in differ if not declared(k))
+    for key in ("env.reward_scale", "env.terminations.table_force_schedule", "device", "budget", "env_factory",
+                "env.action_mode", "model.init_std", "ppo.learning_rate"):  # the learner settings are shared
+        assert ours[key] == theirs[key]
+    assert ours["env.variant"] == theirs["env.variant"] == "no_tactile"  # OakInk2 has no tactile signal
+    assert ours["task"] == "cup" and ours["split"] == str(tmp_path / "split.json") and ours["env.phases"] == ()
+    for m in ("dextag", "maniptrans"):
+        sc.train_config(cfg, m, "cup", tmp_path / "split.json").check()
 
 
 def _retargeted_fixture(root):
@@ -151,8 +168,8 @@ def _retargeted_fixture(root):
 def test_run_group_trains_evaluates_and_resumes_a_real_policy(tmp_path, method):
     """import -> retarget -> rl.train (smoke budget) -> evaluate_run on the group, through the real pieces."""
     refs, ids = _retargeted_fixture(tmp_path / "oak")
-    cfg = sc.ScalingConfig(refs=refs, objects="cup", budget="smoke", model="small", action_mode="residual",
-                           out=tmp_path / "out", runs=tmp_path / "runs")
+    cfg = sc.ScalingConfig(train=dataclasses.replace(make_config("pen", preset="smoke"), refs=str(refs)),
+                           objects="cup", out=tmp_path / "out", runs=tmp_path / "runs")
     result = sc.run_group(cfg, method, "cup", ids)
     assert set(result.completion) == set(ids) == set(result.floor)
     assert all(0.0 <= c <= 1.0 for c in [*result.completion.values(), *result.floor.values()])

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from dextag.errors import DextagError
-from dextag.rl.cli_eval import main as eval_main
+from dextag.eval.cli_eval import main as eval_main
 from dextag.rl.cli_train import main as train_main
 
 HERE = Path(__file__).parent
@@ -24,7 +24,7 @@ def toy_run(tmp_path_factory):
     split = run.parent / "split.json"
     split.write_text(json.dumps({"train": ["a", "b", "c"], "eval": ["d", "e"]}))
     assert train_main(["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", "8",
-                       "--model", "small", "--budget", str(8 * 24 * 2), "--split", str(split), "--quiet",
+                       "--budget", str(8 * 24 * 2), "--split", str(split), "--quiet",
                        "--out", str(run)]) == 0
     return run
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -12,14 +13,15 @@ from rsl_rl.runners import OnPolicyRunner
 
 from dextag.constants import PAPER_PARAM_COUNT
 from dextag.envs.obs import obs_spec
-from dextag.rl.config import TrainConfig, rsl_rl_cfg, term_slices
+from dextag.rl.config import TrainConfig, rsl_rl_cfg, term_slices, train_env_config
 from dextag.rl.models import TCN, TactileMLPCritic, TactileTCNActor, parameter_count
 
 
 def _runner(tmp_path=None, variant="full"):
     torch.manual_seed(0)
     env = ToyTrackingEnv(ToyConfig(num_envs=8, variant=variant))
-    cfg = rsl_rl_cfg(TrainConfig(variant=variant, num_envs=8, steps_per_env=8))
+    cfg = rsl_rl_cfg(TrainConfig(env=dataclasses.replace(train_env_config(), variant=variant), num_envs=8,
+                                 steps_per_env=8))
     return env, OnPolicyRunner(env, copy.deepcopy(cfg), log_dir=str(tmp_path) if tmp_path else None)
 
 

@@ -17,13 +17,13 @@ import torch
 
 from dextag.errors import DextagError
 from dextag.rl.budgets import BUDGETS, iterations, resolve_budget
-from dextag.rl.checkpoint import load_checkpoint
+from dextag.rl.run_dir import load_checkpoint
 from dextag.rl.cli_train import main as train_main
 
 HERE = Path(__file__).parent
 ENVS, STEPS = 8, 24
 TOTAL_IT = 8
-BASE = ["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", str(ENVS), "--model", "small",
+BASE = ["--refs", "unused.h5", "--env-factory", "rl_toy_env:make_env", "--num-envs", str(ENVS), 
         "--save-every-s", "0", "--quiet"]
 ARGS = [*BASE, "--budget", str(ENVS * STEPS * TOTAL_IT)]
 

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from dextag.constants import CONTROL_DT, N_FINGERS, TACTILE_PIXELS
+from dextag.data.demo import PHASES
 from dextag.errors import DextagError
 from dextag.geometry import inverse_transform_points, quat_slerp, transform_points
 from dextag.retarget.table_check import ARM_TABLE_KEY
@@ -70,6 +71,23 @@ class ReferenceSet:
         t = torch.minimum(t, self.lengths[ref] - 1).clamp_min(0)
         names = self.FRAME_FIELDS if names is None else names
         return {name: getattr(self, name)[ref, t] for name in names if getattr(self, name) is not None}
+
+    def leading_phases(self, names: Sequence[str]) -> Tensor:
+        """(M,) lengths cut at each reference's first frame of a phase after `names` (e.g. approach + pickup:
+        a pickup task), from the phase labels the references carry; at least 2 frames each."""
+        keep = [PHASES.index(n) for n in names]
+        labelled = torch.zeros(self.num_refs, dtype=torch.bool) if self.phase is None else (self.phase > 0).any(dim=1)
+        if not bool(labelled.all()):
+            bad = self.ids[int((~labelled).nonzero()[0])]
+            raise DextagError(f"references:{bad}: expected phase labels to cut at phases {', '.join(names)}, found none")
+        frames = torch.arange(self.max_len, device=self.device)
+        later = (self.phase > max(keep)) & ~torch.isin(self.phase, torch.as_tensor(keep, device=self.device)) \
+            & (frames[None] < self.lengths[:, None])
+        first_later = torch.where(later.any(dim=1), later.float().argmax(dim=1), self.lengths)
+        if bool((first_later < 2).any()):
+            bad = self.ids[int((first_later < 2).nonzero()[0])]
+            raise DextagError(f"references:{bad}: expected {'/'.join(names)} frames before the next phase, found none")
+        return torch.minimum(first_later, self.lengths)
 
     POSE_FIELDS = ("joint_pos", "wrist_pos", "wrist_quat", "fingertip_local", "object_pos", "object_quat")
 

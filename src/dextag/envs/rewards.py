@@ -24,6 +24,8 @@ from dextag.geometry import axis_angle_between, quat_angle
 Tensor = torch.Tensor
 
 FINGERTIP_SCALES = (100.0, 90.0, 80.0, 60.0, 60.0)  # 1/m, thumb -> little (ManipTrans)
+TIP_WEIGHTS = (0.9, 0.8, 0.75, 0.6, 0.6)  # ManipTrans' per-finger weights, thumb -> little
+CONTACT_FULL, CONTACT_NONE = 0.02, 0.03  # m: a human tip within 2 cm counts fully, beyond 3 cm not at all
 
 
 def exp_kernel(error: Tensor, scale: float) -> Tensor:
@@ -81,6 +83,24 @@ def tool_point_error(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tenso
 
     p = point.to(pos).expand_as(pos)
     return position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p))
+
+
+def fingertip_weighted(fp: Tensor, ref: Tensor, weights=TIP_WEIGHTS, scales=FINGERTIP_SCALES) -> Tensor:
+    """ManipTrans' per-finger tip term sum_i w_i exp(-k_i |fp_i - ref_i|); fp, ref (N,5,3) m. Returns (N,) in (0, sum w]."""
+    k = torch.as_tensor(scales, dtype=fp.dtype, device=fp.device)
+    w = torch.as_tensor(weights, dtype=fp.dtype, device=fp.device)
+    return (w * torch.exp(-k * fingertip_errors(fp, ref))).sum(-1)
+
+
+def contact_weight(human_dist: Tensor) -> Tensor:
+    """w_i = clamp((0.03 - d_i) / 0.01, 0, 1); human fingertip-object distance (N,5) m -> (N,5) in [0,1]."""
+    return ((CONTACT_NONE - human_dist) / (CONTACT_NONE - CONTACT_FULL)).clamp(0.0, 1.0)
+
+
+def contact_force(tip_force: Tensor, weight: Tensor) -> Tensor:
+    """ManipTrans' geometric contact term exp(-1 / (sum_i w_i |F_i| + 1e-5)); tip_force (N,5) N, weight (N,5).
+    Returns (N,) in [0,1)."""
+    return torch.exp(-1.0 / ((weight * tip_force.abs()).sum(-1) + 1e-5))
 
 
 def object_rot_error(quat: Tensor, ref: Tensor, symmetry_axis: Tensor | None = None) -> Tensor:
@@ -169,6 +189,8 @@ class RewardWeights:
     object_pos: float = 2.0
     object_rot: float = 1.0
     tool_point: float = 0.0  # off in the paper's reward; > 0 for tasks judged at the tool's tip (writing)
+    fingertip_weighted: float = 0.0  # ManipTrans' per-finger tip term (`fingertip_weighted`); off in dextag
+    contact_force: float = 0.0  # ManipTrans' geometric contact term (`contact_force`); needs reference tip distances
     tactile_prox: float = 0.3  # r_prox sums 5 gated fingers: at most 1.5
     tactile_sim: float = 1.0
     action_rate: float = -0.01

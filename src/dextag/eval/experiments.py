@@ -12,16 +12,20 @@ Outputs under `--out`: `jobs/*.json` (one per finished run; what makes a rerun r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
+
+import tyro
 
 from dextag.envs.obs import VARIANTS
 from dextag.errors import DextagError
 from dextag.eval.jobs import Job, run_jobs
-from dextag.rl.budgets import resolve_budget
-from dextag.rl.config import TrainConfig, config_to_dict, model_preset
+from dextag.rl.config import TrainConfig, config_to_dict
+from dextag.rl.tasks import DEFAULT_PRESET
 from dextag.utils.atomic import write_text_atomic
 
 PAPER_ORDER = ("full", "prox_only", "geom_gated", "no_tactile")  # the paper's completion ordering (pen, hammer)
@@ -31,24 +35,16 @@ LABELS = {"full": "Ours (full)", "prox_only": "Prox-only", "sim_only": "Sim-only
 
 @dataclass
 class ExperimentArgs:
-    """Options shared by the experiments."""
+    """Options shared by the experiments: the teacher config of every run (any `dextag train` flag) and the
+    job pool."""
 
-    refs: str  # reference HDF5 (retargeted demos)
-    object: str = "pen"  # task: pen | hammer | pen-pickup | hammer-pickup | ...
-    out: str | None = None  # default results/<experiment>_<object>
-    budget: str = "cpu"  # per run: smoke | cpu | gpu | paper | <env steps>
-    num_envs: int | None = None
-    model: str | None = None  # network preset; default: the budget's (rl.budgets)
-    action_mode: str = "absolute"
-    init_std: float | None = None  # initial action noise; default: the model preset's
-    noise_correlation: float = 0.0  # AR(1) coefficient of the exploration noise (0: white)
-    augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off)
-    frame0_fraction: float = 0.0  # share of training episodes started at frame 0
-    device: str = "cpu"
+    train: Annotated[TrainConfig, tyro.conf.arg(name="")] = field(default_factory=TrainConfig)
+    preset: str = DEFAULT_PRESET
+    """Recipe of every run (`dextag train --preset`): cpu | paper | smoke."""
+    out: str | None = None  # default results/<experiment>_<task>
     workers: int = 1  # local process pool size (runs in parallel)
     ray: str | None = None  # Ray address: "auto"/"host:port" (a cluster) or "local" (start one here); dispatch runs there
     threads: int = 1  # torch threads per run
-    env_factory: str = TrainConfig.env_factory
 
 
 @dataclass
@@ -64,21 +60,15 @@ class SplitsArgs(ExperimentArgs):
     """Train/eval splits of the references at `ratios`, `splits` random partitions each (variant full)."""
 
     ratios: str = "1:9,5:5,9:1"
-    splits: int = 5
-    seed: int = 0
+    splits: int = 5  # partitions per ratio; split k uses seed `--seed` * 1000 + k and trains with seed + k
     student: bool = False  # also distil each split's teacher into a student (the paper's controller table)
-    distill_budget: str = "cpu"  # DAgger preset of each student (rl.distill.DISTILL_BUDGETS) ...
+    distill_budget: str = "cpu"  # DAgger preset of each student (rl.distill_config.DISTILL_BUDGETS) ...
     distill_iterations: int = 6  # ... with this many iterations
 
 
 def _train_dict(a: ExperimentArgs, variant: str, seed: int, split: str | None) -> dict:
-    model = model_preset(a.model or resolve_budget(a.budget).model)
-    model.noise_correlation = a.noise_correlation
-    if a.init_std is not None:
-        model.init_std = a.init_std
-    cfg = TrainConfig(refs=a.refs, task=a.object, variant=variant, seed=seed, split=split, budget=a.budget,
-                      num_envs=a.num_envs, device=a.device, env_factory=a.env_factory, model=model,
-                      action_mode=a.action_mode, augment_scale=a.augment_scale, frame0_fraction=a.frame0_fraction)
+    """One run of the experiment: the base config with its variant, seed and split."""
+    cfg = dataclasses.replace(a.train, seed=seed, split=split, env=dataclasses.replace(a.train.env, variant=variant))
     cfg.check()
     return config_to_dict(cfg)
 
@@ -134,7 +124,7 @@ def split_references(ids: list[str], ratio: tuple[int, int], seed: int) -> dict[
 
 
 def splits_jobs(a: SplitsArgs, out: Path, ids: list[str]) -> list[Job]:
-    jobs, seed = [], a.seed
+    jobs, seed = [], a.train.seed
     for r in parse_ratios(a.ratios):
         for k in range(a.splits):
             name = f"r{r[0]}-{r[1]}__k{k}"

@@ -13,10 +13,10 @@ Pipeline (each step is a dextag command):
     dextag experiment scaling --refs oak_refs.h5 --objects cup,spoon,stick --n 1,5,10,all \
         --method dextag,maniptrans --budget cpu
 
-Methods (same env, physics and references): `dextag` = the retargeter's training pipeline with the
-tactile input and rewards removed (`variant no_tactile`; OakInk2 has no glove signal), env factory
-`dextag.rl.env_factory:make_env`; `maniptrans` = `dextag.envs.maniptrans` (its rewards, contact reward,
-termination tightening, no tactile). Groups: the object's references in a seeded shuffled order cut
+Methods (same env factory, physics, references, learner and budget): `dextag` = the retargeter's training
+config with the tactile rewards removed (`variant no_tactile`; OakInk2 has no glove signal); `maniptrans` =
+the same config with exactly the fields of `dextag.rl.tasks.MANIPTRANS_FIELDS` changed (its rewards and
+contact term, no tactile input, RSI span, termination tightening). Groups: the object's references in a seeded shuffled order cut
 into consecutive chunks of n (the last chunk may be smaller); identical groups (n >= count) are
 trained once. Every group's result is saved as it finishes (`<out>/groups/*.json`), so a rerun resumes.
 """
@@ -32,18 +32,18 @@ import math
 import random
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Annotated, Callable
+
+import tyro
 
 from dextag.errors import DextagError
+from dextag.rl.config import TrainConfig
+from dextag.rl.tasks import BASELINES, DEFAULT_PRESET, config_from_argv
 from dextag.utils.atomic import write_text_atomic
 
-METHODS: dict[str, dict[str, str]] = {
-    "dextag": {"variant": "no_tactile", "env_factory": "dextag.rl.env_factory:make_env", "label": "dextag (ours)"},
-    "maniptrans": {"variant": "no_tactile", "env_factory": "dextag.envs.maniptrans:make_env",
-                   "label": "ManipTrans-style"},
-}
+METHODS = {"dextag": "dextag (ours)", "maniptrans": "ManipTrans-style"}  # method -> label
 PAPER_TABLE = {  # Table "Scaling on OakInk2" (completion %, n = 1, 5, 10, all), for the note
     "maniptrans": {"cup": (67.8, 65.6, 58.4, 25.1), "spoon": (55.2, 51.0, 47.6, 40.4), "stick": (17.2, 7.1, 2.8, 3.1),
                    "avg": (58.5, 54.9, 49.7, 30.0)},
@@ -54,33 +54,24 @@ PAPER_TABLE = {  # Table "Scaling on OakInk2" (completion %, n = 1, 5, 10, all),
 
 @dataclass
 class ScalingConfig:
-    """Options of the scaling experiment."""
+    """Options of the scaling experiment: the teacher config of every policy (any `dextag train` flag; the
+    object, split and method are set per group) and the experiment's own."""
 
-    refs: Path
-    """Retargeted OakInk2 references (HDF5 with hand_qpos and arm_qpos)."""
+    train: Annotated[TrainConfig, tyro.conf.arg(name="")] = field(default_factory=TrainConfig)
+    preset: str = DEFAULT_PRESET
+    """Recipe of every policy (`dextag train --preset`): cpu | paper | smoke."""
     objects: str = "cup,spoon,stick"
     """Comma-separated objects (the demos' `object` names)."""
     n: str = "1,5,10,all"
     """Comma-separated group sizes; `all` = one group of every trajectory of the object."""
     method: str = "dextag"
     """Comma-separated methods: dextag, maniptrans."""
-    budget: str = "cpu"
-    """Training budget per policy (`dextag.rl.budgets`: smoke|cpu|gpu|paper|<env steps>)."""
-    num_envs: int | None = None
-    """Override the budget's env count."""
-    model: str = "paper"
-    """Model size preset (`dextag.rl.config.MODEL_PRESETS`)."""
-    action_mode: str = "absolute"
-    """Env actions: `absolute` joint targets (the paper) or `residual` on the reference joints (starts at the
-    open-loop replay; ManipTrans' own policy is residual too). Both methods use the same mode."""
     max_per_object: int | None = None
     """Use at most this many trajectories per object (CPU-budget runs)."""
-    seed: int = 0
     out: Path = Path("results/scaling")
     """Report, CSV, JSON and per-group results."""
     runs: Path = Path("runs/scaling")
     """Training runs (checkpoints)."""
-    device: str = "cpu"
 
     def list(self, name: str) -> list[str]:
         return [item.strip() for item in str(getattr(self, name)).split(",") if item.strip()]
@@ -186,7 +177,7 @@ def format_table(rows: list[dict], sizes: list[int | str]) -> str:
     head = "| method | object | trajectories | " + " | ".join(f"n={n}" for n in sizes) + " | Δ |"
     lines = [head, "|" + "---|" * (len(sizes) + 4)]
     for r in rows:
-        label = METHODS.get(r["method"], {}).get("label", r["method"])
+        label = METHODS.get(r["method"], r["method"])
         obj = "*avg. (traj.-weighted)*" if r["object"] == "avg" else r["object"]
         delta = "—" if math.isnan(r["delta"]) else f"{100 * r['delta']:+.1f}%"
         lines.append(f"| {label} | {obj} | {r['count']} | " + " | ".join(_pct(r["values"][str(n)]) for n in sizes)
@@ -195,7 +186,7 @@ def format_table(rows: list[dict], sizes: list[int | str]) -> str:
               "| method | " + " | ".join(f"n={n}" for n in sizes) + " |", "|" + "---|" * (len(sizes) + 1)]
     for r in rows:
         if r["object"] == "avg":
-            label = METHODS.get(r["method"], {}).get("label", r["method"])
+            label = METHODS.get(r["method"], r["method"])
             lines.append(f"| {label} | " + " | ".join(f"{r['hours'][str(n)]:.3f}" for n in sizes) + " |")
     return "\n".join(lines)
 
@@ -239,14 +230,12 @@ def trend_note(rows: list[dict], sizes: list[int | str]) -> str:
 
 # --- training and evaluation of one group --------------------------------------------------------------
 
-def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path):
-    """The `dextag.rl.train.TrainConfig` of one group's policy."""
-    from dextag.rl.config import TrainConfig, model_preset
-
-    spec = METHODS[method]
-    return TrainConfig(refs=str(cfg.refs), task=obj, variant=spec["variant"], seed=cfg.seed, split=str(split),
-                       budget=cfg.budget, num_envs=cfg.num_envs, device=cfg.device, action_mode=cfg.action_mode,
-                       env_factory=spec["env_factory"], model=model_preset(cfg.model))
+def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path) -> TrainConfig:
+    """The TrainConfig of one group's policy: the base config on `obj`'s whole demos without tactile
+    guidance (OakInk2 has no glove signal), turned into the method (`dextag.rl.tasks.BASELINES`)."""
+    env = dataclasses.replace(cfg.train.env, object=obj, phases=(), variant="no_tactile")
+    base = dataclasses.replace(cfg.train, task=obj, split=str(split), env=env)
+    return BASELINES[method](base) if method in BASELINES else base
 
 
 def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
@@ -254,7 +243,7 @@ def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
     ({id: policy completion}, {id: open-loop replay floor completion})."""
     import torch
 
-    from dextag.rl.evaluate import evaluate_run
+    from dextag.eval.teacher import evaluate_run
 
     with torch.inference_mode():  # the replay-floor rollout resets an env whose buffers were made in inference mode
         summary = evaluate_run(run, split="train", floor=True)
@@ -265,7 +254,7 @@ def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
 
 def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> GroupResult:
     """Train (or resume) one group's policy, evaluate it on its group, save the result JSON."""
-    from dextag.rl.checkpoint import CONFIG_FILE
+    from dextag.rl.run_dir import CONFIG_FILE
     from dextag.rl.train import resume, train
 
     key = group_key(method, obj, ids)
@@ -317,9 +306,9 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
         raise DextagError(f"--method: expected one or more of {', '.join(METHODS)}, found {', '.join(unknown) or 'none'}")
     sizes = parse_sizes(cfg.list("n"))
     objects = cfg.list("objects")
-    ids = reference_ids(cfg.refs, objects, cfg.max_per_object)
+    ids = reference_ids(Path(cfg.train.refs), objects, cfg.max_per_object)
     counts = {o: len(v) for o, v in ids.items()}
-    groups_of = lambda obj, n: partition(ids[obj], n, cfg.seed)  # noqa: E731
+    groups_of = lambda obj, n: partition(ids[obj], n, cfg.train.seed)  # noqa: E731
     jobs, seen = [], set()
     for method in methods:
         for n in sizes:
@@ -335,23 +324,22 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
     rows = build_table(results, methods, objects, sizes, counts, groups_of)
     report = "\n\n".join([
         "# Scaling multi-trajectory fitting (OakInk2 format)",
-        f"References: `{cfg.refs}`; objects {', '.join(f'{o} ({counts[o]})' for o in objects)}; "
-        f"budget `{cfg.budget}` env steps per policy; model `{cfg.model}`; actions `{cfg.action_mode}`; "
-        f"seed {cfg.seed}; {len(jobs)} policies.",
+        f"References: `{cfg.train.refs}`; objects {', '.join(f'{o} ({counts[o]})' for o in objects)}; "
+        f"preset `{cfg.preset}`, budget `{cfg.train.budget}` env steps per policy, actor "
+        f"{list(cfg.train.model.actor_hidden)}, actions `{cfg.train.env.action_mode}`; seed {cfg.train.seed}; "
+        f"{len(jobs)} policies.",
         "Trajectory Completion (%) with n references per policy, each policy evaluated only on its own group.",
         format_table(rows, sizes), floor_line(results, objects, counts), trend_note(rows, sizes)])
     cfg.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(cfg.out / "scaling.md", report + "\n")
     write_text_atomic(cfg.out / "scaling.csv", table_csv(rows, sizes))
-    write_text_atomic(cfg.out / "scaling.json", json.dumps({"config": {k: str(v) for k, v in
-                                                                       dataclasses.asdict(cfg).items()},
+    write_text_atomic(cfg.out / "scaling.json", json.dumps({"config": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
                                                             "rows": rows}, indent=1))
     return report
 
 
 def main(argv: list[str]) -> int:
-    import tyro
-
-    cfg = tyro.cli(ScalingConfig, args=argv, prog="dextag experiment scaling")
+    cfg = tyro.cli(ScalingConfig, args=argv, prog="dextag experiment scaling",
+                   default=ScalingConfig(train=config_from_argv(argv)))
     print(run_experiment(cfg))
     return 0

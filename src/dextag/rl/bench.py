@@ -9,6 +9,7 @@ env steps), so the learner's share is visible. The last output line is the JSON 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import os
 import time
@@ -44,7 +45,7 @@ def main(argv: list[str]) -> int:
 
     from dextag.envs.bench import Args as EnvArgs
     from dextag.envs.bench import build
-    from dextag.rl.config import TrainConfig, model_preset, rsl_rl_cfg
+    from dextag.rl.config import TrainConfig, model_preset, rsl_rl_cfg, train_env_config
     from dextag.rl.models import parameter_count
 
     args = tyro.cli(Args, args=argv)
@@ -54,8 +55,9 @@ def main(argv: list[str]) -> int:
     env, _, points = build(EnvArgs(envs=args.envs, backend=args.backend, object=args.object, variant=args.variant,
                                    refs=args.refs, seed=args.seed))
     torch.set_num_threads(args.threads)
-    cfg = TrainConfig(task=args.object, variant=args.variant, num_envs=args.envs, steps_per_env=args.steps_per_env,
-                      device=args.device, model=model_preset(args.model))
+    env_cfg = dataclasses.replace(train_env_config(), object=args.object, variant=args.variant)
+    cfg = TrainConfig(task=args.object, num_envs=args.envs, steps_per_env=args.steps_per_env, device=args.device,
+                      env=env_cfg, model=model_preset(args.model))
     with contextlib.redirect_stdout(io.StringIO()):
         runner = OnPolicyRunner(env, rsl_rl_cfg(cfg), log_dir=None, device=args.device)
         runner.learn(num_learning_iterations=1)  # warm-up

@@ -1,7 +1,7 @@
-"""Configuration of a teacher training run, and its translation into rsl_rl's nested dict.
+"""The config tree of a teacher training run, and its translation into rsl_rl's nested dict.
 
-`TrainConfig` is what `dextag train` resolves and saves as `RUN/config.json`; `rsl_rl_cfg(cfg)` builds
-rsl_rl's `train_cfg` from it (the only place that knows rsl_rl's dict layout).
+`TrainConfig` (env + ppo + model + budget) is what `dextag train` resolves and saves as `RUN/config.json`;
+`rsl_rl_cfg(cfg)` builds rsl_rl's `train_cfg` from it (the only place that knows rsl_rl's dict layout).
 """
 
 from __future__ import annotations
@@ -11,13 +11,12 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dextag.envs.augment import AugmentConfig
 from dextag.envs.obs import critic_has_t_ref, obs_spec
+from dextag.envs.tracking import TrackingEnvConfig
 from dextag.errors import DextagError
 from dextag.rl.budgets import Budget, resolve_budget
-
-TASK_SUFFIX_PICKUP = "-pickup"
-OBJECT_TASKS = ("pen", "hammer", "cup", "spoon", "stick")
-TASKS = OBJECT_TASKS + tuple(o + TASK_SUFFIX_PICKUP for o in ("pen", "hammer"))
+from dextag.utils.dataclass_io import from_dict, to_dict
 
 
 @dataclass
@@ -71,41 +70,40 @@ def model_preset(name: str) -> ModelConfig:
     return dataclasses.replace(MODEL_PRESETS[name])
 
 
+def train_env_config() -> TrackingEnvConfig:
+    """The env part of a run's config: the paper's env; the learner sees rewards x 0.1 (returns O(10))."""
+    return TrackingEnvConfig(reward_scale=0.1, print_spec=False)
+
+
 @dataclass
 class TrainConfig:
-    """One PPO teacher run. `task` names the object task (`pen`) or its short-horizon version (`pen-pickup`)."""
+    """One PPO teacher run: the env (task, rewards, terminations, augmentation, resets), the learner and the
+    budget. `dextag.rl.tasks` makes one per task and preset; `dextag train` exposes every field as a flag."""
 
     refs: str = ""  # reference HDF5 (retargeted demos: hand_qpos + arm_qpos)
-    task: str = "pen"
-    variant: str = "full"
+    task: str = "pen"  # the registered task this config was made from (`dextag.rl.tasks`); names the run
     seed: int = 0
     split: str | None = None  # JSON {"train": [...ids], "eval": [...ids]}; None = every reference trains
-    budget: str = "cpu"
+    budget: str = "cpu"  # smoke | cpu | gpu | paper | <env steps> (`dextag.rl.budgets`)
     num_envs: int | None = None  # None: the budget's
     steps_per_env: int | None = None  # None: the budget's
-    device: str = "cpu"
+    device: str = "cpu"  # cpu (mujoco.batch) | cuda[:i] (MuJoCo Warp on the same MJCF)
     save_every_s: float = 180.0  # periodic atomic checkpoint interval (wall clock)
     save_every_it: int | None = None  # additionally every N iterations (tests)
-    env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv"
-    action_mode: str = "absolute"  # env actions: absolute joint targets (paper) | residual on the reference joints
-    frame0_fraction: float = 0.0  # share of training episodes started at frame 0, where evaluation starts
-    bank_fraction: float = 0.0  # share started from states the policy reached itself (`envs.state_bank`)
-    tool_point_weight: float = 0.0  # reward weight of the pen tip's tracking (`envs.rewards.tool_point`; 0: off)
-    tool_point_limit: float = 0.0  # m; > 0: training episodes end when the pen tip is this far from the
-    # reference's while it writes (`TerminationLimits.tool_point_functional`); evaluation keeps the paper's limits
-    augment_scale: float = 1.0  # SE(2) + scale augmentation ranges x this (0: off; see envs.augment)
-    reward_scale: float = 0.1  # env reward x this for the learner: per-step rewards ~0.5, returns O(10)
     init_from: str | None = None  # run (or checkpoint) whose actor + critic weights start this run; fresh optimiser
+    env_class: str = "tracking"  # tracking (dextag) | maniptrans (+ ManipTrans' termination tightening)
+    env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv" (tests)
+    env: TrackingEnvConfig = field(default_factory=train_env_config)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 
     @property
     def object(self) -> str:
-        return self.task.removesuffix(TASK_SUFFIX_PICKUP)
+        return self.env.object
 
     @property
-    def pickup_only(self) -> bool:
-        return self.task.endswith(TASK_SUFFIX_PICKUP)
+    def variant(self) -> str:
+        return self.env.variant
 
     def resolved_budget(self) -> Budget:
         b = resolve_budget(self.budget)
@@ -113,41 +111,65 @@ class TrainConfig:
                                    steps_per_env=self.steps_per_env or b.steps_per_env)
 
     def check(self) -> None:
-        if self.task not in TASKS:
-            raise DextagError(f"--task: expected one of {', '.join(TASKS)}, found {self.task!r}")
         critic_has_t_ref(self.variant)  # raises with the list of variants
-        if not self.augment_scale >= 0:
-            raise DextagError(f"--augment-scale: expected >= 0, found {self.augment_scale}")
-        if self.action_mode not in ("absolute", "residual"):
-            raise DextagError(f"--action-mode: expected absolute or residual, found {self.action_mode!r}")
-        if not 0.0 <= self.bank_fraction <= 1.0:
-            raise DextagError(f"--bank-fraction: expected a share in [0, 1], found {self.bank_fraction}")
-        if self.bank_fraction > 0 and self.augment_scale > 0:
-            raise DextagError("--bank-fraction: expected --augment-scale 0 (a banked state is not augmented), "
-                              f"found {self.augment_scale}")
+        if self.env_class not in ENV_CLASSES:
+            raise DextagError(f"--env-class: expected one of {', '.join(ENV_CLASSES)}, found {self.env_class!r}")
         self.resolved_budget()
+        dataclasses.replace(self.env, num_envs=1).validate()
+
+
+ENV_CLASSES = ("tracking", "maniptrans")
+CONFIG_FORMAT = "dextag-train/2"
+# `dextag train` flags of the first config format (one flat level) -> their field in today's tree
+_V1_FIELDS = {"variant": ("env", "variant"), "action_mode": ("env", "action_mode"),
+              "frame0_fraction": ("env", "rsi_frame0_fraction"), "bank_fraction": ("env", "rsi_bank_fraction"),
+              "reward_scale": ("env", "reward_scale"), "tool_point_weight": ("env", "rewards", "tool_point"),
+              "tool_point_limit": ("env", "terminations", "tool_point_functional")}
 
 
 def config_to_dict(cfg: TrainConfig) -> dict:
-    return dataclasses.asdict(cfg)
+    return to_dict(cfg)
 
 
-def config_from_dict(data: dict) -> TrainConfig:
-    data = dict(data)
-    ppo = PPOConfig(**data.pop("ppo", {}))
-    model_d = dict(data.pop("model", {}))
-    for key in ("actor_hidden", "critic_hidden"):
-        if key in model_d:
-            model_d[key] = tuple(model_d[key])
-    return TrainConfig(**data, ppo=ppo, model=ModelConfig(**model_d))
+def config_from_dict(data: dict, where: str = "config") -> TrainConfig:
+    return from_dict(TrainConfig, data, where)
+
+
+def _from_v1(flat: dict, where: str) -> TrainConfig:
+    """A run config saved before the config tree (one flat level of train flags) in today's tree."""
+    flat = dict(flat)
+    if flat.get("env_factory") == "dextag.envs.maniptrans:make_env":
+        raise DextagError(f"{where}: a ManipTrans run of the first config format cannot be rebuilt "
+                          "(its env factory is gone); retrain it with `dextag experiment scaling`")
+    env = to_dict(train_env_config())
+    tree = {"env": env, "ppo": flat.pop("ppo", {}), "model": flat.pop("model", {})}
+    for old, path in _V1_FIELDS.items():
+        if old in flat:
+            node = tree
+            for key in path[:-1]:
+                node = node[key]
+            node[path[-1]] = flat.pop(old)
+    task = flat.get("task", "pen")
+    env["object"] = task.removesuffix("-pickup")
+    env["phases"] = ["approach", "pickup"] if task.endswith("-pickup") else []
+    if "augment_scale" in flat:
+        env["augment"] = to_dict(AugmentConfig().scaled(float(flat.pop("augment_scale"))))
+    return from_dict(TrainConfig, {**flat, **tree}, where)
 
 
 def load_config(path: str | Path) -> TrainConfig:
+    """The TrainConfig of a run's `config.json` (today's tree, or the first format's flat flags)."""
     path = Path(path)
     try:
-        return config_from_dict(json.loads(path.read_text())["train"])
+        payload = json.loads(path.read_text())
+        train = payload["train"]
     except (OSError, KeyError, TypeError, json.JSONDecodeError) as err:
-        raise DextagError(f"{path}: expected a run config written by `dextag train`, found {err}") from None
+        raise DextagError(f"{path}: expected a run config written by `dextag train`, found {err!r}") from None
+    if payload.get("format") == CONFIG_FORMAT:
+        return config_from_dict(train, str(path))
+    if "format" in payload:
+        raise DextagError(f"{path}:format: expected {CONFIG_FORMAT!r}, found {payload['format']!r}")
+    return _from_v1(train, str(path))
 
 
 def term_slices(spec: dict, group: str, names: tuple[str, ...]) -> list[list[int]]:

@@ -1,0 +1,104 @@
+"""The task registry: named factories of `TrainConfig`, the presets that set a run's recipe, and the
+ManipTrans-style baseline as a declared set of changes to a task.
+
+- **Tasks** (`TASKS`): one per object (`pen`, `hammer`, `cup`, `spoon`, `stick`: the whole demo) and the
+  short-horizon `<object>-pickup` tasks, which keep each reference's approach + pickup (grasp and lift)
+  frames, cut with the phase labels the references carry (`TrackingEnvConfig.phases`).
+- **Presets** (`PRESETS`): `cpu` (the default of `dextag train`) is the recipe measured to learn on a CPU
+  budget; `paper` is the paper's settings at its budget; `smoke` checks the wiring in seconds.
+- **Baselines** (`BASELINES`): `maniptrans` changes exactly the fields in `MANIPTRANS_FIELDS`; everything
+  else (learner reward scale, curriculum compression, backend, budget) is the task's.
+
+`make_config(task, preset, baseline)` composes them; `dextag train` then applies its flags on top.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from typing import Callable
+
+from dextag.assets.objects import OBJECTS
+from dextag.envs.augment import AugmentConfig
+from dextag.envs.maniptrans import maniptrans_weights
+from dextag.errors import DextagError
+from dextag.rl.config import MODEL_PRESETS, TrainConfig, train_env_config
+
+PICKUP_PHASES = ("approach", "pickup")  # synth: pickup = close the grasp, then lift
+PICKUP_SUFFIX = "-pickup"
+PICKUP_OBJECTS = ("pen", "hammer")
+
+
+def object_task(name: str) -> TrainConfig:
+    """`<object>` (the whole demo) or `<object>-pickup` (approach + pickup) with the paper's env."""
+    obj = name.removesuffix(PICKUP_SUFFIX)
+    phases = PICKUP_PHASES if name.endswith(PICKUP_SUFFIX) else ()
+    return TrainConfig(task=name, env=dataclasses.replace(train_env_config(), object=obj, phases=phases))
+
+
+TASKS: dict[str, Callable[[], TrainConfig]] = {
+    name: (lambda name=name: object_task(name))
+    for name in OBJECTS + tuple(o + PICKUP_SUFFIX for o in PICKUP_OBJECTS)
+}
+
+
+def paper(cfg: TrainConfig) -> TrainConfig:
+    """The paper's settings: absolute joint targets, white exploration noise, SE(2) + scale augmentation,
+    the paper-size networks at its 614 M-step budget."""
+    env = dataclasses.replace(cfg.env, action_mode="absolute", augment=AugmentConfig())
+    return dataclasses.replace(cfg, budget="paper", env=env, model=dataclasses.replace(MODEL_PRESETS["paper"]))
+
+
+def cpu(cfg: TrainConfig) -> TrainConfig:
+    """The CPU recipe: residual actions on the reference joints, small correlated exploration noise, no
+    augmentation, small networks at the `cpu` budget. Measured (pen-pickup, paper noise, 1 M env steps):
+    6/12 pens lifted vs 0/12 for the open-loop replay; the paper's settings learned no pickup at CPU budgets."""
+    env = dataclasses.replace(cfg.env, action_mode="residual", augment=AugmentConfig().scaled(0.0))
+    model = dataclasses.replace(MODEL_PRESETS["small"], init_std=0.1, noise_correlation=0.9)
+    return dataclasses.replace(cfg, budget="cpu", env=env, model=model)
+
+
+def smoke(cfg: TrainConfig) -> TrainConfig:
+    """The CPU recipe at the `smoke` budget: a run that checks the wiring and learns nothing."""
+    return dataclasses.replace(cpu(cfg), budget="smoke")
+
+
+PRESETS: dict[str, Callable[[TrainConfig], TrainConfig]] = {"cpu": cpu, "paper": paper, "smoke": smoke}
+DEFAULT_PRESET = "cpu"
+
+# every field the ManipTrans-style baseline changes (dotted paths into TrainConfig): the rest is the task's
+MANIPTRANS_FIELDS = ("env_class", "env.variant", "env.rewards", "env.rsi_max_start", "env.tactile_input")
+
+
+def maniptrans(cfg: TrainConfig) -> TrainConfig:
+    """ManipTrans on dextag's task (`dextag.envs.maniptrans`): no tactile rewards or input, its reward
+    weights and contact term, RSI over 98 % of a sequence, its termination tightening (`env_class`)."""
+    env = dataclasses.replace(cfg.env, variant="no_tactile", rewards=maniptrans_weights(), rsi_max_start=0.98,
+                              tactile_input=False)
+    return dataclasses.replace(cfg, env_class="maniptrans", env=env)
+
+
+BASELINES: dict[str, Callable[[TrainConfig], TrainConfig]] = {"maniptrans": maniptrans}
+
+
+def _pick(table: dict, name: str, what: str):
+    if name not in table:
+        raise DextagError(f"--{what}: expected one of {', '.join(table)}, found {name!r}")
+    return table[name]
+
+
+def make_config(task: str, preset: str = DEFAULT_PRESET, baseline: str | None = None) -> TrainConfig:
+    """The registered `task` under `preset`, optionally turned into a baseline."""
+    cfg = _pick(PRESETS, preset, "preset")(_pick(TASKS, task, "task")())
+    return _pick(BASELINES, baseline, "baseline")(cfg) if baseline else cfg
+
+
+def config_from_argv(argv: list[str]) -> TrainConfig:
+    """The starting config named by the `--task/--preset/--baseline` flags of a command line (the field flags
+    are applied on top of it by tyro)."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--task", default="pen")
+    pre.add_argument("--preset", default=DEFAULT_PRESET)
+    pre.add_argument("--baseline", default=None)
+    known, _ = pre.parse_known_args(argv)
+    return make_config(known.task, known.preset, known.baseline)
