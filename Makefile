@@ -20,7 +20,7 @@ demo: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/dextag demo --out runs/demo
 
 test: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/python -m pytest -q
+	$(BIN)/lint-imports && MUJOCO_GL=egl $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/dextag bench sim --envs 256,1024 --backend cpu

@@ -14,3 +14,7 @@ def one_torch_thread(request):
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+# the real pen scene, hold references and a tracking-env factory (tests/envs, tests/eval)
+from env_fixtures import hold_refs, home_state, make_env, pen_scene  # noqa: E402,F401

@@ -6,7 +6,7 @@ import pytest
 
 from dextag.assets import wuji_constants as W
 from dextag.assets.wuji_hand import build_hand
-from dextag.data.layout import load_layout
+from dextag.glove.layout import load_layout
 from dextag.tactile.points import DEFAULT_TABLE, PointsConfig, load_points_table, tactile_points, write_points_table
 from dextag.tactile.points_plot import points_in_palm_frame
 

@@ -4,6 +4,7 @@ import json
 
 import h5py
 import numpy as np
+import pytest
 
 from dextag.cli import main
 from dextag.data.store import open_dataset
@@ -49,3 +50,37 @@ def test_calibrate_rejects_demo_recording(tmp_path, capsys):
     assert main(["data", "calibrate", str(rec / "rec0000.mcap"), "--out", str(tmp_path / "bg.npy")]) == 2
     assert "expected 'calibration'" in capsys.readouterr().err
     assert not (tmp_path / "bg.npy").exists()
+
+
+def test_help_exits_0_and_lists_every_subcommand(capsys):
+    from dextag.data.cli import SUBCOMMANDS
+
+    assert main(["data", "--help"]) == 0
+    usage = capsys.readouterr().out
+    assert all(name in usage for name in SUBCOMMANDS)
+    for argv in (["import", "--help"], ["import", "--format", "oakink2", "--help"], ["plot-layout", "--help"]):
+        with pytest.raises(SystemExit) as exit_:
+            main(["data", *argv])
+        assert exit_.value.code == 0, argv
+    assert "--root" in capsys.readouterr().out  # the OakInk2 importer's options
+
+
+def test_no_positional_inputs_is_one_line_error(tmp_path, capsys):
+    for sub in ("import", "calibrate"):
+        assert main(["data", sub, "--out", str(tmp_path / "x")]) == 2
+    assert main(["data", "validate"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("expected at least one" in line for line in err)
+
+
+def test_layout_plot_and_oakink2_fixtures(tmp_path, capsys):
+    assert main(["data", "plot-layout", "--out", str(tmp_path / "layout.png")]) == 0
+    assert (tmp_path / "layout.png").stat().st_size > 1000
+    root = tmp_path / "oak"
+    assert main(["data", "oakink2-fixtures", str(root), "--cup", "1", "--spoon", "0", "--stick", "0",
+                 "--seconds", "0.5"]) == 0
+    assert "1 synthetic OakInk2-format sequences" in capsys.readouterr().out
+    out = tmp_path / "oak.h5"
+    assert main(["data", "import", "--format=oakink2", "--root", str(root), "--objects", "builtin",
+                 "--categories", "cup", "--out", str(out)]) == 0
+    assert len(open_dataset(out)) == 1

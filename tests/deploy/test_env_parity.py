@@ -18,7 +18,8 @@ def test_sim_robot_and_obs_builder_match_the_student_env(tmp_path):
     from dextag.deploy.run import sim_scene
     from dextag.deploy.sim_robot import SimRobot
     from dextag.envs.reference import ReferenceSet
-    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+    from dextag.envs.config import TrackingEnvConfig
+    from dextag.envs.tracking import TrackingEnv
 
     path = tmp_path / "refs.h5"
     write_recorded_refs(path, n_refs=1, length=24)
@@ -35,7 +36,7 @@ def test_sim_robot_and_obs_builder_match_the_student_env(tmp_path):
         for group in ("student", "student_future"):  # joints, wrist pose, last action, history; object targets
             np.testing.assert_allclose(deployed[group][0], obs[group][0].numpy(), atol=2e-4, rtol=0, err_msg=f"{group}@{k}")
         np.testing.assert_allclose(robot.object_pose()[0], env.backend.state().object_pos[0].numpy(), atol=1e-5)
-        action = env._normalise(env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"])
+        action = env.ctrl_to_action(env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"])
         obs, _, _, _ = env.step(action)
         robot.send(builder.action_to_target(action[0].numpy()))
         builder.record(state, action[0].numpy())

@@ -7,7 +7,7 @@ import torch
 from dextag.deploy.onnx_io import MANIFEST_SCHEMA_VERSION, OnnxPolicy, export_student
 from dextag.deploy.robot import JOINT_NAMES
 from dextag.errors import DextagError
-from dextag.rl.distill import StudentModelConfig, StudentPolicy
+from dextag.rl.student_models import StudentModelConfig, StudentPolicy
 
 SMALL = StudentModelConfig(hidden=(64,), future_latent=16, point_hidden=(16,), point_latent=32)
 

@@ -9,8 +9,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 from toy_student_env import ToyStudentEnv, teacher  # noqa: E402
 
 from dextag.errors import DextagError
-from dextag.rl.distill import (DistillConfig, Distiller, PointNetEncoder, RunningNorm, StudentModelConfig,
-                               distill, load_student)
+from dextag.eval.cli_distill import Args, _overrides
+from dextag.rl.dagger import Distiller, action_loss_weights, distill, load_student
+from dextag.rl.distill_config import DistillConfig, budget_config, config_from_dict
+from dextag.rl.student_models import PointNetEncoder, RunningNorm, StudentModelConfig, StudentPolicy
 
 SMALL = StudentModelConfig(hidden=(64, 64), future_latent=32, point_hidden=(16,), point_latent=32)
 
@@ -80,7 +82,6 @@ def test_checkpoints_and_resume_continue_the_run(tmp_path):
 
 def test_distill_cli_rejects_a_missing_teacher_and_a_bad_budget(tmp_path, capsys):
     from dextag.cli import main
-    from dextag.rl.distill import budget_config
 
     assert main(["distill", str(tmp_path / "nope"), "--budget", "smoke"]) == 2
     assert "expected a `dextag train` run directory" in capsys.readouterr().err
@@ -91,9 +92,12 @@ def test_distill_cli_rejects_a_missing_teacher_and_a_bad_budget(tmp_path, capsys
 
 def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
     pytest.importorskip("dextag.tactile.points")
+    from dextag.envs.pointcloud import PointCloudEnv
     from dextag.envs.reference import ReferenceSet
-    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig, build_backend
-    from dextag.rl.distill import PointCloudEnv, ResidualTeacher
+    from dextag.envs.config import TrackingEnvConfig
+    from dextag.envs.scene import build_backend
+    from dextag.envs.tracking import TrackingEnv
+    from dextag.rl.student_env import ResidualTeacher
     from dextag.sensors.camera import WristCameraConfig
 
     cfg = TrackingEnvConfig(num_envs=2, student=True, print_spec=False)
@@ -106,8 +110,8 @@ def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
     assert obs["student"].shape == (2, 736) and obs["student_future"].shape == (2, 16, 7)
     # a zero residual means "the reference joints of the next frame": relabelled into the absolute action for them
     labels = ResidualTeacher(lambda o: torch.zeros(2, 27), pce)(obs)
-    ref_next = env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"]
-    torch.testing.assert_close(env._ctrl(labels), torch.maximum(torch.minimum(ref_next, env.ctrl_high), env.ctrl_low),
+    ref_next = env.reference_joints(1)
+    torch.testing.assert_close(env.action_to_ctrl(labels), torch.maximum(torch.minimum(ref_next, env.ctrl_high), env.ctrl_low),
                                atol=1e-5, rtol=0)
     obs2, _, _, _ = pce.step(labels)
     assert obs2["student_points"].shape == (2, 32, 3)
@@ -125,8 +129,6 @@ def test_point_cloud_env_and_residual_teacher_on_the_tracking_env():
 
 
 def test_student_head_predicts_the_change_from_the_last_action():
-    from dextag.rl.distill import StudentModelConfig, StudentPolicy, config_from_dict
-
     cfg = StudentModelConfig(hidden=(16,), future_latent=8, point_hidden=(8,), point_latent=8)
     policy = StudentPolicy(736, (16, 7), cfg)
     last = policy.head[-1]
@@ -155,9 +157,6 @@ def test_learning_rate_decays_linearly_and_bad_sizes_are_rejected():
 
 
 def test_distill_cli_size_options_reach_the_config():
-    from dextag.rl.cli_distill import Args, _overrides
-    from dextag.rl.distill import budget_config
-
     out = _overrides(Args(teacher="t", n_points=64, point_latent=48, batch_size=128, learning_rate_final=1e-4,
                           joint_loss_scales=(0.1, 0.2), frame0_fraction=0.5, augment_scale=1.0))
     assert out == {"batch_size": 128, "learning_rate_final": 1e-4, "joint_loss_scales": (0.1, 0.2),
@@ -173,8 +172,6 @@ def test_distill_cli_size_options_reach_the_config():
 
 
 def test_action_loss_weights_count_radians_over_the_joint_scale():
-    from dextag.rl.distill import action_loss_weights
-
     half = torch.tensor([6.0, 2.0] + [1.0] * 5 + [0.5] * 20)
     w = action_loss_weights(half, (0.1, 0.5))
     raw = torch.tensor([60.0 ** 2, 20.0 ** 2] + [10.0 ** 2] * 5 + [1.0] * 20)  # (half / scale)^2 by hand

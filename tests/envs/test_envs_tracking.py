@@ -10,7 +10,7 @@ from dextag.envs.obs import VARIANTS, group_shape, obs_spec
 def reference_action(env):
     """The absolute-mode action that commands the (unaugmented) reference joints of the next frame."""
     nxt = env.refs.frame(env.ref_idx, env.t + 1)["joint_pos"]
-    return env._normalise(nxt)
+    return env.ctrl_to_action(nxt)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -162,7 +162,8 @@ def test_observation_terms_are_relative_to_the_current_state(make_env, hold_refs
 
 def test_default_construction_builds_scene_backend_and_tactile_sensor(hold_refs):
     pytest.importorskip("dextag.tactile.points")
-    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+    from dextag.envs.config import TrackingEnvConfig
+    from dextag.envs.tracking import TrackingEnv
 
     env = TrackingEnv(TrackingEnvConfig(num_envs=2, print_spec=False), hold_refs(m=1, length=10))
     assert env.tactile.num_points > 500  # the packaged sample points
@@ -258,8 +259,8 @@ def test_residual_actions_scale_arm_and_hand_separately(make_env, hold_refs):
     ref = env._targets(env.refs.frame(env.ref_idx, env.t + 1))["joint_pos"]
     a = torch.full((2, 27), 0.2)
     expect = (ref + torch.tensor([0.02] * 7 + [0.1] * 20)).clamp(env.ctrl_low, env.ctrl_high)
-    assert torch.allclose(env._ctrl(a), expect, atol=1e-6)
-    assert torch.allclose(env._ctrl(torch.zeros(2, 27)), ref.clamp(env.ctrl_low, env.ctrl_high), atol=1e-6)
+    assert torch.allclose(env.action_to_ctrl(a), expect, atol=1e-6)
+    assert torch.allclose(env.action_to_ctrl(torch.zeros(2, 27)), ref.clamp(env.ctrl_low, env.ctrl_high), atol=1e-6)
 
 
 def test_starts_place_the_hand_in_the_start_posture_and_servo_to_the_reference(make_env, hold_refs):
@@ -272,42 +273,7 @@ def test_starts_place_the_hand_in_the_start_posture_and_servo_to_the_reference(m
     q = env.backend.state().qpos[:, :27]
     torch.testing.assert_close(q[:, 7:], refs.start_hand_pos[0, :1].expand(2, 20), atol=1e-5, rtol=0)
     torch.testing.assert_close(q[:, :7], refs.joint_pos[0, :1, :7].expand(2, 7), atol=1e-5, rtol=0)
-    torch.testing.assert_close(env.reference_action(), env._normalise(refs.joint_pos[0, 1:2].expand(2, 27)))
-
-
-def test_state_bank_keeps_running_states_and_restores_them():
-    from dextag.envs.state_bank import StateBank
-
-    bank = StateBank(size=3)
-    row = lambda k, v: dict(qpos=torch.full((k, 4), v), qvel=torch.full((k, 2), v), ref=torch.full((k,), int(v)),
-                            t=torch.full((k,), int(v)), last_action=torch.full((k, 27), v),
-                            history=torch.full((k, 2, 5), v))
-    bank.add(**row(2, 1.0))
-    assert len(bank) == 2
-    bank.add(**row(2, 2.0))  # ring: the oldest is overwritten
-    assert len(bank) == 3 and bank.count == 4 and sorted(bank.data["t"].tolist()) == [1, 2, 2]
-    s = bank.sample(5, torch.Generator().manual_seed(0))
-    assert s["qpos"].shape == (5, 4) and set(s["t"].tolist()) <= {1, 2}
-
-
-def test_banked_starts_restore_a_state_the_policy_reached(make_env, hold_refs):
-    """With rsi_bank_fraction 1 every reset after the first episodes restores a banked world: its frame (the
-    episode's new start), its joints and the history; states are banked every `rsi_bank_every` steps."""
-    from dextag.envs.augment import AugmentConfig
-    from dextag.errors import DextagError
-
-    env = make_env(hold_refs(m=1, length=40), num_envs=4, seed=3, rsi_bank_fraction=1.0, rsi_bank_every=5,
-                   rsi_frame0_fraction=1.0, augment=AugmentConfig(enabled=False))
-    assert len(env.bank) == 0 and (env.start == 0).all()
-    for _ in range(5):
-        env.step(reference_action(env))
-    assert len(env.bank) == 4 and (env.bank.data["t"][:4] == 5).all()
-    q_banked = env.bank.data["qpos"][0].clone()
-    env._reset_envs(torch.tensor([2]))
-    assert int(env.start[2]) == 5 and int(env.t[2]) == 5 and int(env.episode_length_buf[2]) == 0
-    torch.testing.assert_close(env.backend.state().qpos[2], q_banked, atol=1e-5, rtol=0)
-    with pytest.raises(DextagError, match="augmentation off"):
-        make_env(hold_refs(m=1, length=40), num_envs=2, rsi_bank_fraction=0.5, augment=AugmentConfig())
+    torch.testing.assert_close(env.reference_action(), env.ctrl_to_action(refs.joint_pos[0, 1:2].expand(2, 27)))
 
 
 def test_tool_point_reward_is_logged_when_weighted(make_env, hold_refs):

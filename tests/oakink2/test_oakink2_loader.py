@@ -11,8 +11,9 @@ import torch
 
 from dextag.data import safe_pickle
 from dextag.data.importers import mano
+from dextag.data.importers.mano import palm_frame
 from dextag.data.importers.oakink2 import (OAKINK2_FPS, Y_UP_TO_Z_UP, OakInk2Config, import_main, import_oakink2,
-                                          list_primitives, palm_frame, resample, resample_quat)
+                                          list_primitives, resample, resample_quat)
 from dextag.data.oakink2_fixtures import SYNTHETIC_SKELETON, write_fixture
 from dextag.errors import DextagError
 from dextag.geometry import axis_angle_to_quat, quat_angle, quat_apply, quat_to_mat

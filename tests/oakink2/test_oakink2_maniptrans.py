@@ -78,7 +78,8 @@ def pen():
 def _env(pen, num_envs=2, length=8, mode="train"):
     from dextag.envs.reference import ReferenceSet
     from dextag.envs.augment import AugmentConfig
-    from dextag.envs.tracking import TrackingEnvConfig, _joint1_pivot
+    from dextag.envs.config import TrackingEnvConfig
+    from dextag.envs.scene import joint1_pivot
     from dextag.sim.backend import make_backend
     from dextag.tactile.sensor import TactileSensor
 
@@ -91,7 +92,7 @@ def _env(pen, num_envs=2, length=8, mode="train"):
                             variant="no_tactile", rewards=mt.maniptrans_weights(), tactile_input=False)
     return mt.ManipTransEnv(cfg, refs, backend=be, ctrl_range=pen.sim_model.model.actuator_ctrlrange,
                             tactile_sensor=TactileSensor(pts, pen.obj, body_names=names),
-                            symmetry_axis=pen.obj.symmetry_axis, pivot=_joint1_pivot(pen.sim_model.model))
+                            symmetry_axis=pen.obj.symmetry_axis, pivot=joint1_pivot(pen.sim_model.model))
 
 
 def test_maniptrans_env_is_the_tracking_env_with_its_terms_and_schedule(pen):
@@ -101,7 +102,7 @@ def test_maniptrans_env_is_the_tracking_env_with_its_terms_and_schedule(pen):
     assert obs["policy"].shape == (2, 951) and obs["critic"].shape == (2, 2495)
     assert (obs["policy"][:, -768:] == 0).all() and (obs["critic"][:, 951 - 768:951] == 0).all()
     assert env.limits.object_pos == pytest.approx(0.02 / 0.343)
-    hold = env._normalise(env.refs.frame(env.ref_idx, env.t + 1)["joint_pos"])
+    hold = env.ctrl_to_action(env.refs.frame(env.ref_idx, env.t + 1)["joint_pos"])
     _, rew, done, extras = env.step(hold)
     log = extras["log"]
     assert "reward/contact_force" in log and "reward/fingertip_weighted" in log

@@ -31,7 +31,7 @@ def test_retarget_clean_demo(clean_pair):
         assert res.mean() < 0.010  # acceptance: retargeted fingertips within 10 mm (mean) of the targets
         # unreachable frames are the ones whose palm misses the wrist pose beyond the tolerances (reported, not
         # hidden); elsewhere the palm is on the wrist pose and the joints move continuously
-        from dextag.retarget.ik import ArmIKConfig
+        from dextag.kinematics.ik import ArmIKConfig
 
         tol = ArmIKConfig()
         bad = demo.extras["arm_unreachable"].astype(bool)
@@ -53,7 +53,7 @@ def test_arm_tracking_recovers_a_reachable_path_from_a_far_start():
     import torch
 
     from dextag.geometry import mat_to_quat
-    from dextag.retarget.kinematics import XARM_HOME
+    from dextag.kinematics.chain import XARM_HOME
     from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch
 
     _, arm = default_chains()
@@ -91,7 +91,7 @@ def test_variants_with_the_same_start_share_an_arm_branch():
     import torch
 
     from dextag.geometry import mat_to_quat
-    from dextag.retarget.kinematics import XARM_HOME
+    from dextag.kinematics.chain import XARM_HOME
     from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch
 
     _, arm = default_chains()

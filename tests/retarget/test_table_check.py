@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from dextag.envs.reference import start_frames_ok
-from dextag.retarget.kinematics import XARM_HOME
+from dextag.kinematics.chain import XARM_HOME
 from dextag.retarget.table_check import ARM_TABLE_KEY, arm_table_contact
 
 # a writing frame of a synthetic pen demo retargeted without the IK clearance: wrist joints 27 mm under the table

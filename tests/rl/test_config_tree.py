@@ -37,7 +37,7 @@ def test_every_field_of_the_tree_is_a_train_flag(capsys):
     assert exit_.value.code == 0
     text = capsys.readouterr().out
     flags = _flags(TrainConfig)
-    assert len(flags) > 80
+    assert len(flags) > 70
     missing = [f for f in flags if f not in text]
     assert not missing
     for flag in ("--env.rewards.tactile-prox", "--env.terminations.table-force-schedule", "--ppo.num-learning-epochs",

@@ -101,7 +101,7 @@ def _resting_pen_motion(T: int, lift: float):
 
 
 def test_max_off_frames_hand_computed():
-    from dextag.synth.generate import max_off_frames
+    from dextag.synth.truth import max_off_frames
 
     assert max_off_frames(10, 0.8) == 2  # 8 of 10 within still passes
     assert max_off_frames(11, 0.8) == 2  # 8.8 -> 9 within needed
@@ -218,7 +218,8 @@ def test_pickup_grasp_on_the_table_keeps_the_pads_above_it():
     from dextag.synth.grasp import HandGeometry, synthesize_grasp
     from dextag.synth.human_hand import HumanHand, HumanHandParams
     from dextag.synth.object_geom import ObjectGeom
-    from dextag.synth.script import PLANS, DemoScripter, _palm_down_rot
+    from dextag.synth.motion import PLANS, _palm_down_rot
+    from dextag.synth.script import DemoScripter
 
     torch.set_num_threads(1)
     hand = HumanHand.build(HumanHandParams())
@@ -248,7 +249,7 @@ def test_word_tip_path_writes_the_font_letters():
     from dextag.synth.human_hand import HumanHand, HumanHandParams
     from dextag.synth.object_geom import ObjectGeom
     from dextag.synth.script import DemoScripter
-    from dextag.traj.font import layout_text
+    from dextag.paths.font import layout_text
 
     torch.set_num_threads(1)
     obj = ObjectGeom.from_spec("pen", get_object("pen"))

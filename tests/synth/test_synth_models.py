@@ -19,7 +19,7 @@ def hand():
 
 
 def test_human_hand_is_scaled_wuji(hand):
-    from dextag.retarget.kinematics import HandChain
+    from dextag.kinematics.chain import HandChain
 
     robot = HandChain.wuji()
     torch.testing.assert_close(hand.chain.joint_pos, robot.joint_pos * 1.1, atol=1e-6, rtol=0)

@@ -19,7 +19,7 @@ pytest.importorskip("dextag.assets.wuji_hand")
 from dextag.assets import collision  # noqa: E402
 from dextag.assets.objects import get_object  # noqa: E402
 from dextag.assets.wuji_hand import build_hand  # noqa: E402
-from dextag.data.layout import load_layout  # noqa: E402
+from dextag.glove.layout import load_layout  # noqa: E402
 from dextag.geometry import mat_to_quat  # noqa: E402
 from dextag.tactile import fingertip_gates  # noqa: E402
 from dextag.tactile.points import PointsConfig, tactile_points  # noqa: E402

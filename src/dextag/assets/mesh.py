@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dextag.assets.objects import ObjectSpec, Part
+from dextag.assets.object_spec import ObjectSpec, Part
 from dextag.errors import DextagError
+from dextag.utils.atomic import atomic_path
 
 MESH_EXTENSIONS = (".obj", ".stl", ".ply")
 
@@ -76,8 +77,6 @@ def _cache_key(data: bytes, cfg: MeshConfig) -> str:
 def _build_cache(mesh, cfg: MeshConfig, out: Path) -> None:
     import coacd
     import trimesh
-
-    from dextag.utils.atomic import atomic_path
 
     coacd.set_log_level("error")
     parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), threshold=cfg.coacd_threshold,

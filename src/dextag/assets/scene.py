@@ -19,10 +19,11 @@ from dextag import constants
 from dextag.assets import collision, sensors
 from dextag.assets import wuji_constants as W
 from dextag.assets import xarm7_constants as X
+from dextag.assets.mesh import hull_volume, load_hulls
 from dextag.assets.objects import ObjectSpec, Part, get_object
+from dextag.assets.spec import new_spec
 from dextag.assets.wuji_hand import HandConfig, add_hand, tip_geom_name
 from dextag.assets.xarm7 import ArmConfig, add_arm, adapter_transform
-from dextag.assets.spec import new_spec
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_free"
@@ -81,8 +82,6 @@ def _part_geoms(spec: mujoco.MjSpec, name: str, k: int, part: Part) -> list[tupl
     if part.type != "grid":
         size = tuple(part.size) + (0,) * (3 - len(part.size))
         return [(dict(type=_GEOM_TYPE[part.type], size=size, pos=part.pos, quat=part.quat), 1.0)]
-    from dextag.assets.mesh import hull_volume, load_hulls
-
     hulls = load_hulls(part.grid)
     volumes = np.array([hull_volume(v, f) for v, f in hulls])
     out = []

@@ -33,7 +33,7 @@ tactile sensor. What works is smoothing the command: `command_tau` = 0.1 s (filt
 hand actuator: 4.3-4.6 mm hammer, 4.4 mm pen (seeds 0, 1); 0.07 s: 5.5 mm; 0.05 s: 5.2 mm; arm only:
 6.0 mm; hand only: 6.1 mm. The real robot never steps its setpoint either (`deploy.safety` rate-limits
 commands to 0.5 x the URDF velocities). Cost: a command reaches the servo with a 0.1 s lag (5 control
-steps at 50 Hz): in `tests/envs/test_envs_replay.py` the open-loop replay's hand_joints reward drops from
+steps at 50 Hz): in `tests/eval/test_replay.py` the open-loop replay's hand_joints reward drops from
 0.826 to 0.719 (0.752 with 0.05 s on the hand), below that test's 0.8. Hence `command_tau` defaults to 0
 (the servo as before) until the env owners accept the lag; the slow random-PD test checks jumping targets
 with `SceneConfig.filtered()` (both filters at 0.1 s).

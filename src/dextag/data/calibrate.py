@@ -9,6 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from dextag.data.recording import read_recording
+
+from dextag.errors import DextagError
+
+from dextag.data.store import open_dataset
+
 
 def background(maps: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Pixelwise max of `maps` (K,24,32) over K, NaN/masked ignored; missing cells (`valid` False) -> 0.
@@ -34,9 +40,6 @@ def correct(raw: np.ndarray, bg: np.ndarray, valid: np.ndarray | None = None) ->
 def calibration_maps(paths, fmt: str = "auto") -> np.ndarray:
     """Stack the tactile frames (K,24,32) of calibration recordings (.jsonl/.mcap, kind "calibration")
     or of `.npy` arrays (K,24,32). Raises `DextagError` for anything else."""
-    from dextag.data.recording import read_recording
-    from dextag.errors import DextagError
-
     stacks = []
     for path in map(str, paths):
         if path.endswith(".npy"):
@@ -61,8 +64,6 @@ def calibration_maps(paths, fmt: str = "auto") -> np.ndarray:
 
 def load_background(path) -> np.ndarray:
     """A background map (24,32) float32 from a `.npy` file or from a dataset's /calibration/background."""
-    from dextag.errors import DextagError
-
     path = str(path)
     if path.endswith(".npy"):
         try:
@@ -70,8 +71,6 @@ def load_background(path) -> np.ndarray:
         except (OSError, ValueError) as err:
             raise DextagError(f"{path}: expected a .npy background map (24,32), found {err}") from None
     else:
-        from dextag.data.store import open_dataset
-
         bg = open_dataset(path).background
         if bg is None:
             raise DextagError(f"{path}:/calibration/background: expected a background map, found none")

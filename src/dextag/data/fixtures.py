@@ -6,7 +6,7 @@ import numpy as np
 
 from dextag.constants import DEMO_FPS
 from dextag.data.demo import Demo
-from dextag.data.layout import GloveLayout, load_layout
+from dextag.glove.layout import GloveLayout, load_layout
 
 # Fingertip rest positions in the wrist (palm) frame, m, thumb -> little (+y thumb side, +z distal).
 REST_FINGERTIPS = np.array([[0.05, 0.06, 0.07], [0.02, 0.03, 0.17], [0.02, 0.008, 0.18],

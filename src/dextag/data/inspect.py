@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dextag.data.demo import Demo
-from dextag.data.layout import GloveLayout
+from dextag.glove.layout import GloveLayout
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dextag.data.layout import GloveLayout
+from dextag.glove.layout import GloveLayout
 from dextag.utils.atomic import atomic_path
 
 

@@ -1,45 +1,37 @@
-"""`dextag data qa FILE --out DIR [--replay N]`: a markdown quality report of a dataset, with plots.
+"""The quality report of a dataset (`dextag data qa`, `synth.qa`): markdown, JSON and plots.
 
 Per demo: tactile fingertip gates (max of P_i in the corrected map > 0, `tactile.maps.fingertip_gates`),
 geometric gates (reference fingertip-object distance < 20 mm from the *measured* wrist, fingertip and
 object poses and the object's SDF, `tactile.maps.geometric_gates`) and, for synthetic data, the true
 contact of the distal pads. Reported: disagreement rates (geometric / tactile vs true, geometric vs
 tactile), noise statistics (measured - true poses), background-calibration effect on non-contact
-frames, retargeting residuals, clean-demo rules (penetration, support), optional physics replay, and
-flagged demos with reasons. Writes `DIR/report.md`, `DIR/qa.json` and PNG plots.
+frames, retargeting residuals, clean-demo rules (penetration, support), optional physics replay (`replay`: a
+function of a demo, `synth.qa.replay_summary`), and flagged demos with reasons. Writes `DIR/report.md`,
+`DIR/qa.json` and PNG plots.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
-import tyro
 
+from dextag.assets.objects import get_object
 from dextag.constants import GEOM_GATE_DISTANCE
+from dextag.data.demo import Demo
+from dextag.data.store import open_dataset
 from dextag.errors import DextagError
+from dextag.geometry import quat_apply, quat_conj
+from dextag.tactile.maps import fingertip_gates, geometric_gates
+from dextag.tactile.sdf import object_sdf
 from dextag.utils.atomic import atomic_path, write_text_atomic
 
 PENETRATION_LIMIT = 0.003  # m (issue 4)
 RESIDUAL_LIMIT = 0.010  # m, mean retargeted fingertip error
 FINGERS = ("thumb", "index", "middle", "ring", "little")
-
-
-@dataclass
-class QAArgs:
-    """Quality report of a dataset (markdown + plots)."""
-
-    file: tyro.conf.Positional[Path]
-    """dataset to check"""
-    out: Path
-    """report folder"""
-    replay: int = 0
-    """physics-replay the first N demos with synthetic ground truth (0 = none)"""
-    plots: int = 4
-    """contact-timeline plots for the first N demos"""
 
 
 def _rate(num: np.ndarray, den: np.ndarray) -> float | None:
@@ -49,9 +41,6 @@ def _rate(num: np.ndarray, den: np.ndarray) -> float | None:
 
 def geometric_distance(demo, parts) -> np.ndarray:
     """(T,5) m: reference fingertip (measured wrist o measured fingertip) to the measured object surface."""
-    from dextag.geometry import quat_apply, quat_conj
-    from dextag.tactile.sdf import object_sdf
-
     wq = torch.as_tensor(demo.wrist_quat)[:, None].expand(-1, 5, 4)
     tips = torch.as_tensor(demo.wrist_pos)[:, None] + quat_apply(wq, torch.as_tensor(demo.fingertip_pos))
     oq = torch.as_tensor(demo.object_quat)[:, None].expand(-1, 5, 4)
@@ -61,8 +50,6 @@ def geometric_distance(demo, parts) -> np.ndarray:
 
 def demo_stats(demo, parts) -> dict:
     """Gates, disagreement and noise numbers of one demo (truth-based ones only when the extras exist)."""
-    from dextag.tactile.maps import fingertip_gates, geometric_gates
-
     ex = demo.extras
     out: dict = {"demo_id": demo.demo_id, "frames": demo.num_frames}
     geom = geometric_gates(torch.as_tensor(geometric_distance(demo, parts)), GEOM_GATE_DISTANCE).numpy()
@@ -191,10 +178,13 @@ def _fmt(x, pct: bool = False, nd: int = 1) -> str:
     return f"{100 * x:.{nd}f} %" if pct else f"{x:.{nd}f}"
 
 
-def run_qa(path: Path, out: Path, n_replay: int = 0, n_plots: int = 4) -> dict:
-    from dextag.assets.objects import get_object
-    from dextag.data.store import open_dataset
-
+def run_qa(path: Path, out: Path, n_replay: int = 0, n_plots: int = 4,
+           replay: Callable[[Demo], dict] | None = None) -> dict:
+    """The report of the dataset at `path` into `out`; returns its summary (`qa.json`). `replay(demo)` -> {"share",
+    "passed", "pos_err_median_mm", "rot_err_median_deg"}: the physics replay of the first `n_replay` demos with
+    synthetic ground truth (`synth.qa.replay_summary`; None: no replay)."""
+    if n_replay > 0 and replay is None:
+        raise ValueError(f"run_qa: n_replay={n_replay} needs a replay function (synth.qa.replay_summary)")
     torch.set_num_threads(1)
     ds = open_dataset(path)
     if len(ds) == 0:
@@ -205,12 +195,7 @@ def run_qa(path: Path, out: Path, n_replay: int = 0, n_plots: int = 4) -> dict:
         parts = get_object(demo.object).parts
         s = demo_stats(demo, parts)
         if k < n_replay and "human_hand" in demo.extras:
-            from dextag.synth.replay import replay
-
-            r = replay(demo)
-            replays[demo.demo_id] = {"share": r.share_within, "passed": r.passed,
-                                     "pos_err_median_mm": float(np.median(r.pos_error) * 1000),
-                                     "rot_err_median_deg": float(np.median(r.rot_error_deg))}
+            replays[demo.demo_id] = replay(demo)
         if k < n_plots:
             name = f"timeline_{demo.demo_id}.png"
             _plot_timeline(out / name, s, demo.phase, demo.fps)
@@ -315,13 +300,3 @@ def _markdown(summary: dict, stats: list[dict], plots: list[str]) -> str:
                      f"{'; '.join(s['flags']) or 'ok'} |")
     lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in plots]
     return "\n".join(lines) + "\n"
-
-
-def main(argv: list[str]) -> int:
-    args = tyro.cli(QAArgs, args=argv, prog="dextag data qa")
-    if not args.file.exists():
-        raise DextagError(f"{args.file}: expected a dataset file, found nothing")
-    s = run_qa(args.file, args.out, args.replay, args.plots)
-    print(json.dumps({"report": str(args.out / "report.md"), "demos": s["demos"], "pooled": s["pooled"],
-                      "noncontact_energy_removed": s["noncontact_energy_removed"], "flagged": len(s["flagged"])}))
-    return 0

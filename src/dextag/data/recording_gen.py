@@ -16,10 +16,10 @@ import torch
 from dextag import geometry
 from dextag.data.fixtures import REST_FINGERTIPS
 from dextag.data.importers.wuji_glove import CONTROLLER_TO_WRIST_POS, CONTROLLER_TO_WRIST_QUAT
-from dextag.data.layout import GloveLayout, load_layout
 from dextag.data.recording import (DEFAULT_DEVICES, EXTRAS_PREFIX, FORMATS, HEADER_TOPIC, SCHEMA, SCHEMA_VERSION,
                                    TOPICS, Streams, check_streams, encode_tactile, wxyz_to_xyzw)
 from dextag.errors import DextagError
+from dextag.glove.layout import GloveLayout, load_layout
 from dextag.utils.atomic import atomic_path
 
 

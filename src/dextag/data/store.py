@@ -10,7 +10,6 @@ import json
 import re
 import shutil
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
@@ -18,13 +17,13 @@ import numpy as np
 
 from dextag.data.catalogue import check_catalogue, default_catalogue
 from dextag.data.demo import FIELDS, SCHEMA_VERSION, UNITS, Demo
-from dextag.data.layout import GloveLayout, load_layout
+from dextag.data.h5 import H5_ERRORS, open_h5, read_attrs
 from dextag.data.validate import FORMAT, check_background, check_demo, short
 from dextag.errors import DextagError, ValidationError
+from dextag.glove.layout import GloveLayout, load_layout
 from dextag.utils.atomic import atomic_path
 
 DEMO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
-H5_ERRORS = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, AttributeError)
 
 
 # ----------------------------------------------------------------------------------------------- write
@@ -45,7 +44,7 @@ def _canonical(demo: Demo) -> dict[str, np.ndarray]:
     return out
 
 
-def _demo_attrs(demo: Demo) -> dict:
+def _demoread_attrs(demo: Demo) -> dict:
     fps = float(demo.fps) if isinstance(demo.fps, (int, float, np.number)) else demo.fps  # a bad one is reported
     return {"object": demo.object, "source": demo.source, "fps": fps, "schema_version": SCHEMA_VERSION,
             "units": json.dumps(UNITS)}
@@ -60,7 +59,7 @@ def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where:
         if demo.demo_id in seen:
             problems.append(f"{where}:{demo.demo_id}: expected unique demo ids, found a duplicate")
         seen.add(demo.demo_id)
-        problems += check_demo(_canonical(demo), _demo_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
+        problems += check_demo(_canonical(demo), _demoread_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
         for key, value in demo.extras.items():
             if not DEMO_ID.match(key) or not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
                 problems.append(f"{where}:{demo.demo_id}/extras/{key}: expected a numeric array under a plain name, "
@@ -73,7 +72,7 @@ def _write_demo(demos_group: h5py.Group, demo: Demo) -> None:
     for name, arr in _canonical(demo).items():
         lzf = "lzf" if name.startswith("tactile") else None
         g.create_dataset(name, data=arr, compression=lzf)
-    g.attrs.update(_demo_attrs(demo))
+    g.attrs.update(_demoread_attrs(demo))
     if demo.extras:
         ex = g.create_group("extras")
         for key, value in demo.extras.items():
@@ -151,98 +150,24 @@ def append_demos(path: str | Path, demos: Iterable[Demo], catalogue: dict | None
 
 
 # ------------------------------------------------------------------------------------------------ read
-@dataclass
-class RawFile:
-    """A dataset file read without trusting it (for validation): arrays and attrs per demo."""
-
-    catalogue: dict | None
-    background: np.ndarray | None
-    demos: dict[str, tuple[dict[str, np.ndarray], dict]] = field(default_factory=dict)
-
-
-def _attrs(obj) -> dict:
-    out = {}
-    for key in obj.attrs:
-        value = obj.attrs[key]
-        out[key] = value.decode() if isinstance(value, bytes) else value
-    return out
-
-
-def _open(path: str | Path) -> h5py.File:
-    path = Path(path)
-    if not path.is_file():
-        raise DextagError(f"{path}: expected an HDF5 dataset file, found {'a directory' if path.exists() else 'no such file'}")
-    try:
-        if not h5py.is_hdf5(path):
-            raise DextagError(f"{path}: expected an HDF5 dataset file, found another file type")
-        return h5py.File(path, "r")
-    except H5_ERRORS as err:
-        detail = (str(err).splitlines() or [type(err).__name__])[0].replace("Unable to synchronously open file", "")
-        raise DextagError(f"{path}: expected a readable HDF5 file, found a damaged or truncated one "
-                          f"[{detail.strip(' ()')[:60]}]") from None
-
-
-def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
-    """Read everything, appending one line per unreadable part to `problems`. None if not a dataset at all."""
-    try:
-        f = _open(path)
-    except DextagError as err:
-        problems.append(str(err))
-        return None
-    raw = RawFile(catalogue=None, background=None)
-    with f:
-        try:
-            root = _attrs(f)
-            if root.get("format") != FORMAT:
-                problems.append(f"{path}:/@format: expected {FORMAT!r}, found {root.get('format')!r}")
-            if root.get("schema_version") != SCHEMA_VERSION:
-                problems.append(f"{path}:/@schema_version: expected {SCHEMA_VERSION}, found {root.get('schema_version')!r}")
-            try:
-                raw.catalogue = json.loads(root.get("catalogue", "null"))
-            except (TypeError, json.JSONDecodeError):
-                raw.catalogue = None
-            cat_problems = check_catalogue(raw.catalogue, f"{path}:/catalogue")
-            if cat_problems:
-                problems += cat_problems
-                raw.catalogue = None
-            if "calibration" in f and "background" in f["calibration"]:
-                raw.background = np.asarray(f["calibration/background"][()])
-            if "demos" not in f or not isinstance(f["demos"], h5py.Group):
-                problems.append(f"{path}:/demos: expected a group of demos, found none")
-                return raw
-            names = list(f["demos"].keys())
-        except H5_ERRORS as err:
-            problems.append(f"{path}:/: expected a readable dataset, found a damaged file ({type(err).__name__})")
-            return raw
-        for demo_id in names:
-            try:
-                g = f["demos"][demo_id]
-                arrays = {k: (np.asarray(g[k][()]) if isinstance(g[k], h5py.Dataset) else g[k])  # a Group is reported
-                          for k in g.keys() if isinstance(g[k], h5py.Dataset) or k in FIELDS}
-                raw.demos[demo_id] = (arrays, _attrs(g))
-            except H5_ERRORS as err:
-                problems.append(f"{path}:{demo_id}: expected a readable demo group, found damaged data ({type(err).__name__})")
-    return raw
-
-
 class Dataset:
     """A dataset file opened lazily: the index at open, one demo per `load`. Iterating yields Demos."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        with _open(self.path) as f:
+        with open_h5(self.path) as f:
             try:
-                root = _attrs(f)
+                root = read_attrs(f)
                 if root.get("format") != FORMAT or root.get("schema_version") != SCHEMA_VERSION:
                     raise DextagError(f"{self.path}:/: expected a {FORMAT} file of schema_version {SCHEMA_VERSION}, "
                                       f"found format={root.get('format')!r} schema_version={root.get('schema_version')!r}")
                 self.catalogue: dict = json.loads(root.get("catalogue", "{}"))
                 self.demo_ids: list[str] = list(f["demos"].keys()) if "demos" in f else []
-                self._info = {i: {**_attrs(f["demos"][i]), "num_frames": int(f["demos"][i]["t"].shape[0])}
+                self._info = {i: {**read_attrs(f["demos"][i]), "num_frames": int(f["demos"][i]["t"].shape[0])}
                               for i in self.demo_ids}
                 cal = f.get("calibration")
                 self.background: np.ndarray | None = np.asarray(cal["background"][()]) if cal is not None and "background" in cal else None
-                self.calibration: dict = _attrs(cal) if cal is not None else {}
+                self.calibration: dict = read_attrs(cal) if cal is not None else {}
             except H5_ERRORS + (json.JSONDecodeError,) as err:
                 raise DextagError(f"{self.path}: expected a readable dataset, found damaged data ({type(err).__name__}); "
                                   f"run `dextag data validate {self.path}`") from None
@@ -269,12 +194,12 @@ class Dataset:
     def load(self, demo_id: str) -> Demo:
         """Read one demo (all arrays into memory)."""
         self._require(demo_id)
-        with _open(self.path) as f:
+        with open_h5(self.path) as f:
             try:
                 g = f["demos"][demo_id]
                 arrays = {name: (g[name][()] if name in g else None) for name in FIELDS}
                 extras = {k: g["extras"][k][()] for k in g["extras"]} if "extras" in g else {}
-                attrs = _attrs(g)
+                attrs = read_attrs(g)
                 return Demo(demo_id=demo_id, object=str(attrs["object"]), fps=float(attrs["fps"]),
                             source=str(attrs.get("source", "unknown")), extras=extras, **arrays)
             except H5_ERRORS as err:

@@ -1,17 +1,25 @@
 """Schema rules of a demo dataset. Every failure is one line `FILE:demo/field: expected …, found …`.
 
 `check_demo` works on plain arrays (a `Demo` before writing, or a group read from a file), so the writer
-and `dextag data validate` apply the same rules; `validate_file` lists every problem of a file.
+and `dextag data validate` apply the same rules; `validate_file` lists every problem of a file (`read_raw` reads
+it without trusting it).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
 
+import h5py
 import numpy as np
 
+from dextag.data.catalogue import check_catalogue
 from dextag.data.demo import ATTRS, FIELDS, PHASES, QUAT_FIELDS, SCHEMA_VERSION
-from dextag.data.layout import GloveLayout, load_layout
+from dextag.data.h5 import H5_ERRORS, open_h5, read_attrs
+from dextag.errors import DextagError
+from dextag.glove.layout import GloveLayout, load_layout
 
 QUAT_NORM_TOL = 1e-3  # | |q| - 1 | allowed
 FPS_REL_TOL = 1e-3  # |dt - 1/fps| <= FPS_REL_TOL / fps
@@ -146,10 +154,60 @@ def check_background(bg: object, where: str, layout: GloveLayout | None = None) 
     return []
 
 
+@dataclass
+class RawFile:
+    """A dataset file read without trusting it (for validation): arrays and attrs per demo."""
+
+    catalogue: dict | None
+    background: np.ndarray | None
+    demos: dict[str, tuple[dict[str, np.ndarray], dict]] = field(default_factory=dict)
+
+
+def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
+    """Read everything, appending one line per unreadable part to `problems`. None if not a dataset at all."""
+    try:
+        f = open_h5(path)
+    except DextagError as err:
+        problems.append(str(err))
+        return None
+    raw = RawFile(catalogue=None, background=None)
+    with f:
+        try:
+            root = read_attrs(f)
+            if root.get("format") != FORMAT:
+                problems.append(f"{path}:/@format: expected {FORMAT!r}, found {root.get('format')!r}")
+            if root.get("schema_version") != SCHEMA_VERSION:
+                problems.append(f"{path}:/@schema_version: expected {SCHEMA_VERSION}, found {root.get('schema_version')!r}")
+            try:
+                raw.catalogue = json.loads(root.get("catalogue", "null"))
+            except (TypeError, json.JSONDecodeError):
+                raw.catalogue = None
+            cat_problems = check_catalogue(raw.catalogue, f"{path}:/catalogue")
+            if cat_problems:
+                problems += cat_problems
+                raw.catalogue = None
+            if "calibration" in f and "background" in f["calibration"]:
+                raw.background = np.asarray(f["calibration/background"][()])
+            if "demos" not in f or not isinstance(f["demos"], h5py.Group):
+                problems.append(f"{path}:/demos: expected a group of demos, found none")
+                return raw
+            names = list(f["demos"].keys())
+        except H5_ERRORS as err:
+            problems.append(f"{path}:/: expected a readable dataset, found a damaged file ({type(err).__name__})")
+            return raw
+        for demo_id in names:
+            try:
+                g = f["demos"][demo_id]
+                arrays = {k: (np.asarray(g[k][()]) if isinstance(g[k], h5py.Dataset) else g[k])  # a Group is reported
+                          for k in g.keys() if isinstance(g[k], h5py.Dataset) or k in FIELDS}
+                raw.demos[demo_id] = (arrays, read_attrs(g))
+            except H5_ERRORS as err:
+                problems.append(f"{path}:{demo_id}: expected a readable demo group, found damaged data ({type(err).__name__})")
+    return raw
+
+
 def validate_file(path: str, layout: GloveLayout | None = None) -> list[str]:
     """Every problem of an HDF5 dataset file; [] when it is valid. Never raises for bad content."""
-    from dextag.data.store import read_raw  # lazy: store imports this module
-
     layout = layout or load_layout()
     problems: list[str] = []
     raw = read_raw(path, problems)

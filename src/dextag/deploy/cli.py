@@ -9,8 +9,20 @@ from typing import Literal
 
 import tyro
 
+from dextag.constants import CONTROL_DT
+from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7
 from dextag.deploy.loop import LoopConfig
+from dextag.deploy.metrics import COVER_RADIUS, STAGES, format_stage_table
+from dextag.deploy.onnx_io import OnnxPolicy
+from dextag.deploy.run import SimSessionConfig, home_qpos, load_target, run_hardware, run_sim, sim_scene
 from dextag.deploy.sim_robot import SimRobotConfig
+from dextag.deploy.start import demo_relative_start
+from dextag.deploy.tip_feedback import TipFeedbackConfig
+from dextag.errors import DextagError
+from dextag.paths.segments import point_world
+from dextag.traj.io import pen_tip_local
+from dextag.traj.plot import plot_writing
+from dextag.utils.atomic import write_text_atomic
 
 
 @dataclass
@@ -43,19 +55,12 @@ class Args:
 def main(argv: list[str]) -> int:
     import json
 
-    from dextag.deploy.metrics import COVER_RADIUS, STAGES, format_stage_table
-    from dextag.deploy.onnx_io import OnnxPolicy
-    from dextag.deploy.run import SimSessionConfig, load_target, run_hardware, run_sim
-    from dextag.deploy.tip_feedback import TipFeedbackConfig
-
     import torch
 
     args = tyro.cli(Args, args=argv)
     torch.set_num_threads(1)  # per-step work is tiny; a real-time loop must not wait on a thread pool
     policy = OnnxPolicy(args.policy)
     if policy.manifest.get("kind") != "student":
-        from dextag.errors import DextagError
-
         raise DextagError(f"{args.policy}:kind: expected a student model (the teacher needs privileged tactile and "
                           f"object state a robot does not have), found {policy.manifest.get('kind')!r}")
     target = load_target(args.traj, args.demo)
@@ -64,9 +69,6 @@ def main(argv: list[str]) -> int:
     if args.robot == "sim":
         start = None
         if args.start_from is not None:
-            from dextag.deploy.run import sim_scene
-            from dextag.deploy.start import demo_relative_start
-
             start, start_id = demo_relative_start(sim_scene(target.object), target.pos[0], target.quat[0],
                                                   args.start_from, args.start_id)
             print(f"start: the palm placed relative to the object as in {args.start_from}:{start_id} (frame 0)")
@@ -94,11 +96,6 @@ def main(argv: list[str]) -> int:
                       f"{100 * w['letters_covered_share']:.0f} % of the letters")
         print(format_stage_table(table))
         if args.writing_png is not None and target.pen_down is not None:
-            from dextag.constants import CONTROL_DT
-            from dextag.traj.io import pen_tip_local
-            from dextag.traj.path import point_world
-            from dextag.traj.plot import plot_writing
-
             tip_local = pen_tip_local(target.object)
             png = plot_writing(point_world(target.pos, target.quat, tip_local),
                                [point_world(r.object_pos, r.object_quat, tip_local) for r in results],
@@ -106,18 +103,12 @@ def main(argv: list[str]) -> int:
                                title=f"{target.demo_id}: {args.policy.name}")
             print(f"wrote {png}")
         if args.out:
-            from dextag.utils.atomic import write_text_atomic
-
             payload = {"target": target.demo_id, "table": table,
                        "attempts": [{"stage": r.stage, "steps": r.steps, "stopped": r.stopped,
                                      "tracked": round(r.tracked, 4), "writing": r.writing} for r in results]}
             write_text_atomic(args.out, json.dumps(payload, indent=2) + "\n")
         return 0
-    from dextag.deploy.hardware import ArmHandRobot, WujiHand, XArm7
-
     n_points = next(i["shape"][1] for i in policy.manifest["inputs"] if i["name"] == "student_points")
-    from dextag.deploy.run import home_qpos
-
     robot = ArmHandRobot(XArm7(args.xarm_ip, dry_run=args.dry_run), WujiHand(dry_run=args.dry_run),
                          q_init=home_qpos(target.object))
     report = run_hardware(policy, target, robot, n_points, LoopConfig(), args.velocity_scale)

@@ -8,7 +8,10 @@ from pathlib import Path
 
 import tyro
 
+from dextag.deploy.onnx_io import OnnxPolicy, export_student, export_teacher
 from dextag.errors import DextagError
+from dextag.rl.dagger import load_student
+from dextag.rl.run_dir import DISTILL_CONFIG_FILE as CONFIG_FILE
 
 
 @dataclass
@@ -20,9 +23,6 @@ class Args:
 
 
 def main(argv: list[str]) -> int:
-    from dextag.deploy.onnx_io import OnnxPolicy, export_student, export_teacher
-    from dextag.rl.distill import CONFIG_FILE, load_student
-
     args = tyro.cli(Args, args=argv)
     if not args.onnx:
         raise DextagError("export:--onnx: expected ONNX (the only export format), found --no-onnx")

@@ -19,6 +19,7 @@ import torch
 
 from dextag.constants import OBJECT_POS_LIMIT, OBJECT_ROT_LIMIT_DEG
 from dextag.geometry import axis_angle_between, quat_angle
+from dextag.paths.segments import point_world
 
 STAGES = ("pickup", "grasp_pose", "place")
 
@@ -90,8 +91,6 @@ def writing_error(obj_pos, obj_quat, ref_pos, ref_quat, pen_down, tip_local, tab
     `letters_covered_share`: the share of the planned pen-down tip points with ink within `cover_radius` m (xy),
     ink being the attempt's tip on any frame before `until` within `table_tol` of the planned writing height. It
     sees short or missing strokes, which the frame-by-frame error at the planned time does not."""
-    from dextag.traj.path import point_world
-
     n = min(len(obj_pos), len(ref_pos), len(ref_pos) if until is None else until)
     down = np.asarray(pen_down, bool)[:len(ref_pos)]
     if not down.any():

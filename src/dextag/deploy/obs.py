@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from dextag.constants import CRITIC_HISTORY, FUTURE_FRAMES, FUTURE_STRIDE, N_ACTIONS
-from dextag.deploy.robot import PointCloud, RobotState
+from dextag.deploy.robot import JOINT_NAMES, PointCloud, RobotState
 
 FUTURE_OFFSETS = np.arange(1, FUTURE_FRAMES + 1) * FUTURE_STRIDE  # 2, 4, ..., 32
 
@@ -29,8 +29,6 @@ class MujocoWristFK:
     """Palm pose from the 27 joint angles on the scene model (arm base placement and mount included)."""
 
     def __init__(self, model: mujoco.MjModel, palm_body: str = "right_palm_link"):
-        from dextag.deploy.robot import JOINT_NAMES
-
         self.model, self.data = model, mujoco.MjData(model)
         self.qadr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
                               for j in JOINT_NAMES])

@@ -27,11 +27,16 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from dextag.assets.scene import compile_scene
 from dextag.constants import CONTROL_DT, N_ACTIONS
 from dextag.deploy.obs import FUTURE_OFFSETS
 from dextag.deploy.robot import JOINT_NAMES
-from dextag.envs.obs import obs_spec
+from dextag.envs.obs import group_shape, obs_spec
+from dextag.envs.config import residual_scales
 from dextag.errors import DextagError
+from dextag.rl.config import load_config, rsl_rl_cfg
+from dextag.rl.models import TactileTCNActor
+from dextag.rl.run_dir import load_checkpoint
 from dextag.utils.atomic import atomic_path, write_text_atomic
 
 MANIFEST_SCHEMA_VERSION = 1
@@ -49,8 +54,6 @@ def _terms(group: str, variant: str = "full") -> list[dict]:
 
 def default_ctrl_range() -> tuple[np.ndarray, np.ndarray]:
     """The scene actuators' ctrlrange (arm 7, hand 20), rad — the env's action mapping."""
-    from dextag.assets.scene import compile_scene
-
     rng = compile_scene("pen").actuator_ctrlrange[:N_ACTIONS]
     return rng[:, 0].copy(), rng[:, 1].copy()
 
@@ -101,11 +104,6 @@ def export_teacher(run: Path, path: Path) -> Path:
     """The PPO actor of a `dextag train` run (last checkpoint) as ONNX: inputs `obs` (policy) and `future`."""
     from tensordict import TensorDict
 
-    from dextag.envs.obs import group_shape
-    from dextag.rl.checkpoint import load_checkpoint
-    from dextag.rl.config import load_config, rsl_rl_cfg
-    from dextag.rl.models import TactileTCNActor
-
     cfg = load_config(Path(run) / "config.json")
     spec = obs_spec(cfg.variant)
     actor_cfg = dict(rsl_rl_cfg(cfg)["actor"])
@@ -118,11 +116,9 @@ def export_teacher(run: Path, path: Path) -> Path:
     inputs = {"obs": torch.zeros(1, *group_shape(spec, "policy")), "future": torch.zeros(1, *group_shape(spec, "future"))}
     action_space = {"type": "normalised_joint_targets", "ctrl_low": list(map(float, low)),
                     "ctrl_high": list(map(float, high))}
-    if getattr(cfg, "action_mode", "absolute") == "residual":  # target = reference joints(t+1) + scale * a
-        from dextag.envs.tracking import TrackingEnvConfig, residual_scales
-
+    if cfg.env.action_mode == "residual":  # target = reference joints(t+1) + scale * a
         action_space |= {"type": "residual_joint_targets",
-                         "residual_scale": residual_scales(TrackingEnvConfig()).tolist()}  # (27,) rad per unit
+                         "residual_scale": residual_scales(cfg.env).tolist()}  # (27,) rad per unit
     manifest = {"kind": "teacher", "source": str(run), "terms": {"obs": _terms("policy", cfg.variant),
                                                                  "future": _terms("future", cfg.variant)},
                 "action_space": action_space,

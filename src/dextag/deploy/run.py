@@ -8,6 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dextag.assets.objects import get_object
+from dextag.assets.scene import build_scene
+from dextag.data.demo import PHASES
+from dextag.data.store import open_dataset
 from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
 from dextag.deploy.metrics import StageConfig, first_miss, furthest_stage, stage_table, writing_error
 from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
@@ -15,7 +19,11 @@ from dextag.deploy.robot import PointCloud
 from dextag.deploy.safety import SafetyLimits
 from dextag.deploy.sim_robot import SimPointCloud, SimRobot, SimRobotConfig
 from dextag.deploy.tip_feedback import TipFeedback, TipFeedbackConfig
+from dextag.errors import DextagError
+from dextag.paths.segments import point_world, rotate_np
+from dextag.sensors.camera import WristCameraConfig, add_wrist_camera
 from dextag.traj.io import pen_tip_local
+from dextag.utils.atomic import atomic_path
 
 
 @dataclass
@@ -32,10 +40,6 @@ class Target:
 
 
 def load_target(path: Path, demo_id: str | None = None) -> Target:
-    from dextag.data.demo import PHASES
-    from dextag.data.store import open_dataset
-    from dextag.errors import DextagError
-
     ds = open_dataset(path)
     ids = list(ds.demo_ids)
     if demo_id is None:
@@ -76,9 +80,6 @@ class AttemptResult:
 
 
 def sim_scene(object_name: str):
-    from dextag.assets.scene import build_scene
-    from dextag.sensors.camera import add_wrist_camera
-
     spec = build_scene(object_name)
     add_wrist_camera(spec)
     return spec.compile()
@@ -87,8 +88,6 @@ def sim_scene(object_name: str):
 def camera_from_manifest(manifest: dict):
     """The wrist camera the student was trained with (manifest `camera`), with its input's point count."""
     import dataclasses
-
-    from dextag.sensors.camera import WristCameraConfig
 
     cam = manifest.get("camera") or {}
     cfg = WristCameraConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()})
@@ -106,8 +105,6 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
             ) -> tuple[list[AttemptResult], dict]:
     """Up to `attempts` runs of `policy` on the target in sim, stopping after a full Place; stage table."""
     import dataclasses
-
-    from dextag.assets.objects import get_object
 
     model = sim_scene(target.object)
     camera_cfg = camera_cfg or camera_from_manifest(policy.manifest)
@@ -162,8 +159,6 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
 
 def tip_feedback(target: Target, cfg: TipFeedbackConfig) -> TipFeedback | None:
     """The tip feedback of a writing target (None when off or not a writing target)."""
-    from dextag.errors import DextagError
-
     if cfg.gain <= 0:
         return None
     if target.pen_down is None or target.functional is None or not target.functional.any():
@@ -189,8 +184,6 @@ class WritingView:
     def __init__(self, target: Target, distance: float = 0.42, elevation_deg: float = -62.0, ink_tol: float = 0.004):
         import mujoco
 
-        from dextag.traj.path import point_world
-
         self.tip_local = pen_tip_local(target.object)
         planned = point_world(target.pos, target.quat, self.tip_local)
         down = planned[target.pen_down]
@@ -206,8 +199,6 @@ class WritingView:
         self.camera.azimuth = float(np.degrees(np.arctan2(base[1], base[0]))) + 90.0
 
     def write(self, pos: np.ndarray, quat: np.ndarray) -> None:
-        from dextag.traj.path import rotate_np
-
         offset = rotate_np(quat, self.tip_local)
         tip = pos + offset
         tip_down = offset[2] < -0.5 * np.linalg.norm(self.tip_local)  # not a pen lying flat
@@ -231,8 +222,6 @@ def _write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
     import shutil
 
     import mediapy
-
-    from dextag.utils.atomic import atomic_path
 
     if shutil.which("ffmpeg") is None:  # no system ffmpeg: the binary shipped by imageio-ffmpeg
         import imageio_ffmpeg

@@ -19,6 +19,7 @@ import torch
 from dextag.assets import wuji_constants as W
 from dextag.assets import xarm7_constants as X
 from dextag.assets.ik import palm_ik
+from dextag.data.store import open_dataset
 from dextag.errors import DextagError
 from dextag.geometry import quat_angle, quat_apply, quat_conj, quat_mul
 
@@ -44,8 +45,6 @@ def demo_relative_start(model: mujoco.MjModel, object_pos, object_quat, refs_pat
     """(27,) arm + hand joints that place the palm relative to the object (`object_pos` (3,), `object_quat`
     (4,) wxyz, world) as the closest-oriented reference of `refs_path` (or the reference `demo_id`) did at its
     first frame; and that reference's id."""
-    from dextag.data.store import open_dataset
-
     ds = open_dataset(refs_path)
     if demo_id is not None and demo_id not in ds.demo_ids:
         raise DextagError(f"{refs_path}:{demo_id}: expected a demo id of the references, found none such")

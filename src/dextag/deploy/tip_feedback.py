@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dextag.constants import CONTROL_DT
+from dextag.paths.segments import point_world
 
 
 @dataclass(frozen=True)
@@ -32,8 +33,6 @@ class TipFeedbackConfig:
 class TipFeedback:
     def __init__(self, cfg: TipFeedbackConfig, target_pos: np.ndarray, target_quat: np.ndarray, active: np.ndarray,
                  tip_local: np.ndarray, dt: float = CONTROL_DT):
-        from dextag.traj.path import point_world
-
         self.cfg, self.dt, self.tip_local, self.active = cfg, dt, np.asarray(tip_local, np.float64), active
         self.target_tip = point_world(np.asarray(target_pos, np.float64), np.asarray(target_quat, np.float64),
                                       self.tip_local)
@@ -42,8 +41,6 @@ class TipFeedback:
     def update(self, frame: int, object_pos: np.ndarray, object_quat: np.ndarray) -> np.ndarray:
         """The offset (3,) m for the commanded path after the object reached `object_pos`/`object_quat` (wxyz) at
         target frame `frame`."""
-        from dextag.traj.path import point_world
-
         k = min(frame, len(self.active) - 1)
         step = self.cfg.gain * self.dt
         if self.active[k]:

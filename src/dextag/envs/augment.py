@@ -134,8 +134,8 @@ def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 4) -> Tens
     this offset to the arm reference joints of the whole episode (exact at the start frame, first-order
     elsewhere). The palm orientation is held.
     """
-    from dextag.retarget.ik import ArmIKConfig, solve_arm
-    from dextag.retarget.kinematics import ArmChain
+    from dextag.kinematics.ik import ArmIKConfig, solve_arm
+    from dextag.kinematics.chain import ArmChain
 
     if not _ARM_CHAIN:
         _ARM_CHAIN.append(ArmChain.xarm7())

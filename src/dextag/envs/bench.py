@@ -37,7 +37,9 @@ class Args:
 def build(args: Args):
     """The env and its backend for the benchmark; tactile points from the package, else a stand-in."""
     from dextag.envs.reference import ReferenceSet
-    from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig, _joint1_pivot, build_tactile_sensor
+    from dextag.envs.config import TrackingEnvConfig
+    from dextag.envs.scene import joint1_pivot, build_tactile_sensor
+    from dextag.envs.tracking import TrackingEnv
     from dextag.assets.objects import get_object
     from dextag.assets.scene import build_scene
     from dextag.sim.backend import make_backend
@@ -69,7 +71,7 @@ def build(args: Args):
     cfg = TrackingEnvConfig(object=args.object, num_envs=args.envs, variant=args.variant, substeps=args.substeps,
                             backend=args.backend, seed=args.seed, print_spec=False)
     env = TrackingEnv(cfg, refs, backend=backend, ctrl_range=sim_model.model.actuator_ctrlrange,
-                      tactile_sensor=sensor, symmetry_axis=obj.symmetry_axis, pivot=_joint1_pivot(sim_model.model))
+                      tactile_sensor=sensor, symmetry_axis=obj.symmetry_axis, pivot=joint1_pivot(sim_model.model))
     return env, backend, points
 
 

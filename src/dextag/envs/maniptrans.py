@@ -43,7 +43,8 @@ import torch
 
 from dextag.envs.rewards import RewardWeights
 from dextag.envs.terminations import TerminationLimits
-from dextag.envs.tracking import TrackingEnv, TrackingEnvConfig
+from dextag.envs.config import TrackingEnvConfig
+from dextag.envs.tracking import TrackingEnv
 
 Tensor = torch.Tensor
 

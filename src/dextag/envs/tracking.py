@@ -16,7 +16,6 @@ Observation groups: `envs.obs.obs_spec(variant)` (asserted on first build, print
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import torch
@@ -27,24 +26,17 @@ try:  # rsl_rl is a dependency; the ABC only fixes the interface
 except ImportError:  # pragma: no cover
     VecEnv = object
 
-from dextag.constants import (
-    CONTROL_SUBSTEPS,
-    CRITIC_HISTORY,
-    FUTURE_FRAMES,
-    FUTURE_STRIDE,
-    N_ACTIONS,
-    N_ARM_JOINTS,
-    SIM_DT,
-    TACTILE_PIXELS,
-)
+from dextag.assets.objects import get_object
+from dextag.constants import CRITIC_HISTORY, FUTURE_FRAMES, FUTURE_STRIDE, N_ACTIONS, N_ARM_JOINTS, TACTILE_PIXELS
 from dextag.data.demo import PHASES
 from dextag.envs import augment as aug_lib
 from dextag.envs import rewards as R
 from dextag.envs import terminations as TERM
 from dextag.envs.completion import completion
-from dextag.envs.obs import HISTORY_STEP_DIM, check_variant, format_spec, group_shape, obs_spec
+from dextag.envs.config import TrackingEnvConfig, residual_scales
+from dextag.envs.obs import HISTORY_STEP_DIM, format_spec, group_shape, obs_spec
 from dextag.envs.reference import ReferenceSet
-from dextag.envs.state_bank import StateBank
+from dextag.envs.scene import build_backend, build_tactile_sensor, fingertip_pixel_matrix, functional_point, joint1_pivot
 from dextag.errors import DextagError
 from dextag.geometry import quat_conj, quat_mul
 
@@ -54,99 +46,6 @@ HAND = slice(N_ARM_JOINTS, N_ACTIONS)
 FUNCTIONAL_PHASE = PHASES.index("functional")
 ROBOT = slice(0, N_ACTIONS)  # qpos / qvel columns of the 27 robot joints (scene layout: arm, hand, object)
 _PRINTED_SPECS: set[str] = set()
-
-
-@dataclass
-class TrackingEnvConfig:
-    """One tracking env. Defaults: the paper's setup (50 Hz, full tactile guidance)."""
-
-    object: str = "pen"
-    num_envs: int = 64
-    variant: str = "full"  # full | prox_only | sim_only | geom_gated | no_tactile
-    mode: str = "train"  # train (random reference + start frame) | eval (reference env_id % M from frame 0)
-    student: bool = False  # distillation: terminate on object mismatch only
-    backend: str = "cpu"  # cpu (mujoco.batch) | warp
-    substeps: int = CONTROL_SUBSTEPS
-    sim_dt: float = SIM_DT
-    action_mode: str = "absolute"  # absolute: a in [-1,1] over ctrlrange | residual: ref joints + scale * a
-    residual_scale: float = 0.5  # rad per unit action on the hand joints (residual mode)
-    # rad per unit action on the arm joints: the wrist follows a tracker and needs cm-size corrections (0.1 rad
-    # at the shoulder ~ 6 cm at the hand), the fingers need the large ones, and exploration noise on the arm
-    # at the hand's scale knocks every grasp apart
-    residual_scale_arm: float = 0.1
-    reward_scale: float = 1.0  # multiplies the returned reward (the learner's scale; terms and metrics are unscaled)
-    rsi_max_start: float = 0.9  # training starts uniformly in the first 90 % of a reference
-    rsi_frame0_fraction: float = 0.0  # share of training starts put at frame 0 (where evaluation starts)
-    # optional redraw of training starts whose fingertips sit deeper than this in the object (off by default:
-    # on the clean synthetic pen references 55 % of starts exceed 5 mm and redrawing biases RSI toward the
-    # approach; measured 2026-12-13)
-    rsi_max_penetration: float = 0.005  # m
-    rsi_retries: int = 0
-    # share of training starts restored from states the policy itself reached (`envs.state_bank`): practice for
-    # the phases after the grasp, where a reference start drops the object
-    rsi_bank_fraction: float = 0.0
-    rsi_bank_size: int = 4096  # states kept
-    rsi_bank_every: int = 10  # control steps between the states one episode adds
-    augment: aug_lib.AugmentConfig = field(default_factory=aug_lib.AugmentConfig)
-    augment_in_eval: bool = False
-    augment_arm_ik: bool = True  # re-solve the arm joints for the augmented start wrist (see augment.arm_joint_offset)
-    rewards: R.RewardWeights = field(default_factory=R.RewardWeights)
-    terminations: TERM.TerminationLimits = field(default_factory=TERM.TerminationLimits)
-    table_force_step_offset: int = 0  # curriculum step at construction (resume)
-    seed: int = 0
-    device: str = "cpu"
-    torch_threads: int = 1  # CPU: intra-op threads for the env's small tensors (0 = leave torch's setting)
-    print_spec: bool = True
-
-    def validate(self) -> None:
-        check_variant(self.variant)
-        for name, value, allowed in (("mode", self.mode, ("train", "eval")),
-                                     ("action_mode", self.action_mode, ("absolute", "residual")),
-                                     ("backend", self.backend, ("cpu", "warp"))):
-            if value not in allowed:
-                raise DextagError(f"env config:{name}: expected one of {', '.join(allowed)}, found {value!r}")
-        if self.num_envs < 1:
-            raise DextagError(f"env config:num_envs: expected >= 1, found {self.num_envs}")
-        if not 0.0 <= self.rsi_bank_fraction <= 1.0:
-            raise DextagError(f"env config:rsi_bank_fraction: expected a share in [0, 1], found {self.rsi_bank_fraction}")
-        if self.rsi_bank_fraction > 0 and self.augment.enabled:
-            raise DextagError("env config:rsi_bank_fraction: expected augmentation off (a banked state is not "
-                              "augmented), found augmentation on")
-
-
-def build_backend(cfg: TrackingEnvConfig):
-    """The scene of `cfg.object` on the configured backend (a `dextag.sim.Backend`) and the object spec."""
-    from dextag.assets.objects import get_object
-    from dextag.assets.scene import SceneConfig, build_scene
-    from dextag.sim.backend import make_backend
-    from dextag.sim.model import prepare_model
-
-    obj = get_object(cfg.object)
-    sim_model = prepare_model(build_scene(obj, SceneConfig(timestep=cfg.sim_dt)))
-    extra = {"device": cfg.device} if cfg.backend == "warp" else {}  # the CPU backend is CPU-only
-    backend = make_backend(cfg.backend, sim_model, cfg.num_envs, cfg.substeps, object_parts=obj.parts, **extra)
-    return backend, sim_model, obj
-
-
-def functional_point(object_name: str):
-    """(3,) m, object frame: the point a tool does its job with (the pen's writing tip)."""
-    from dextag.traj.io import pen_tip_local
-
-    if object_name != "pen":
-        raise DextagError(f"rewards:tool_point: expected the pen (its tip), found {object_name!r}")
-    return pen_tip_local(object_name)
-
-
-def build_tactile_sensor(obj, hand_body_names, device):
-    """The SDF tactile sensor on the packaged sample points (`dextag.tactile.points`)."""
-    from dextag.tactile.sensor import TactileSensor
-
-    try:
-        from dextag.tactile.points import tactile_points
-    except ImportError as err:
-        raise DextagError(f"tactile:points: expected dextag.tactile.points (the hand sample points), found {err}") from None
-
-    return TactileSensor(tactile_points(), obj, body_names=hand_body_names, device=device)
 
 
 class TrackingEnv(VecEnv):
@@ -168,13 +67,15 @@ class TrackingEnv(VecEnv):
             raise DextagError("references: variant geom_gated needs reference fingertip-object distances "
                               "(object parts), found none")
         self.refs = refs.to(self.device)
+        if cfg.phases:
+            self.refs.lengths = self.refs.leading_phases(cfg.phases)
         if backend is None:
             backend, sim_model, obj = build_backend(cfg)
             ctrl_range = torch.as_tensor(sim_model.model.actuator_ctrlrange, dtype=torch.float32)
             symmetry_axis = obj.symmetry_axis
             tactile_sensor = tactile_sensor or build_tactile_sensor(obj, backend.hand_body_names, self.device)
             if pivot is None:
-                pivot = _joint1_pivot(sim_model.model)
+                pivot = joint1_pivot(sim_model.model)
         if backend.num_envs != cfg.num_envs:
             raise DextagError(f"backend: expected {cfg.num_envs} worlds, found {backend.num_envs}")
         self.backend, self.tactile = backend, tactile_sensor
@@ -188,14 +89,16 @@ class TrackingEnv(VecEnv):
         self.limits = dataclasses.replace(cfg.terminations, student=cfg.student or cfg.terminations.student)
         if self.limits.tool_point_functional > 0 and self.refs.phase is None:
             raise DextagError("terminations:tool_point_functional: expected references with phases, found none")
-        self.tool_point = torch.as_tensor(functional_point(cfg.object), dtype=torch.float32, device=self.device) \
+        self.tool_point = torch.as_tensor(functional_point(get_object(cfg.object)), dtype=torch.float32, device=self.device) \
             if self.weights.tool_point != 0 or self.limits.tool_point_functional > 0 else None
+        if self.weights.contact_force != 0 and self.refs.fingertip_dist is None:
+            raise DextagError("rewards:contact_force: expected reference fingertip-object distances (object parts), "
+                              "found none")
+        self.tip_pixels = fingertip_pixel_matrix(self.device) if self.weights.contact_force != 0 else None
         self.residual_scales = residual_scales(cfg).to(self.device)
         self.spec = obs_spec(cfg.variant)
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         self.future_offsets = torch.arange(1, FUTURE_FRAMES + 1, device=self.device) * FUTURE_STRIDE
-        self.bank = StateBank(cfg.rsi_bank_size, self.device) if cfg.mode == "train" and cfg.rsi_bank_fraction > 0 \
-            else None
 
         n, dev = self.num_envs, self.device
         self.max_episode_length = int(self.refs.lengths.max()) - 1
@@ -229,7 +132,7 @@ class TrackingEnv(VecEnv):
 
     def step(self, actions: Tensor) -> tuple[TensorDict, Tensor, Tensor, dict]:
         action = torch.nan_to_num(actions.to(self.device), nan=0.0).clamp(-1.0, 1.0)
-        ctrl = self._ctrl(action)
+        ctrl = self.action_to_ctrl(action)
         self.backend.step(ctrl)
         self.t += 1
         self.episode_length_buf += 1
@@ -255,10 +158,6 @@ class TrackingEnv(VecEnv):
 
         self._push_history(s, action)
         self.last_action = action
-        if self.bank is not None:
-            keep = (~done & (self.episode_length_buf % self.cfg.rsi_bank_every == 0)).nonzero().squeeze(-1)
-            self.bank.add(qpos=s.qpos[keep], qvel=s.qvel[keep], ref=self.ref_idx[keep], t=self.t[keep],
-                          last_action=action[keep], history=self.history[keep])
         extras = {"time_outs": time_out, "log": self._log(terms, reasons, done)}
         done_ids = done.nonzero().squeeze(-1)
         if done_ids.numel():
@@ -309,13 +208,6 @@ class TrackingEnv(VecEnv):
         contact solver would eject it: a "speed" failure at the first step) is redrawn up to
         `rsi_retries` times; the last draw stays.
         """
-        if retries is None and self.bank is not None and len(self.bank):
-            banked = torch.rand(len(ids), generator=self.generator, device=self.device) < self.cfg.rsi_bank_fraction
-            if banked.any():
-                self._restore(ids[banked])
-                ids = ids[~banked]
-                if not ids.numel():
-                    return
         retries = self.cfg.rsi_retries if retries is None else retries
         self._place(ids)
         if self.cfg.mode == "train" and retries > 0 and self.cfg.rsi_max_penetration > 0:
@@ -323,21 +215,6 @@ class TrackingEnv(VecEnv):
             bad = ids[(dist.min(dim=-1).values < -self.cfg.rsi_max_penetration).to(ids.device)]
             if bad.numel():
                 self._reset_envs(bad, retries - 1)
-
-    def _restore(self, ids: Tensor) -> None:
-        """Start envs `ids` from states of the bank: the world, its reference and frame, and the policy's history."""
-        e = self.bank.sample(len(ids), self.generator)
-        self.ref_idx[ids], self.start[ids], self.t[ids] = e["ref"], e["t"], e["t"]
-        self.episode_length_buf[ids] = 0
-        self.aug.assign(ids, aug_lib.identity(len(ids), self.pivot, self.device))
-        self.arm_offset[ids] = 0.0
-        qpos = torch.zeros(self.num_envs, e["qpos"].shape[1], device=self.device)
-        qvel = torch.zeros(self.num_envs, e["qvel"].shape[1], device=self.device)
-        qpos[ids], qvel[ids] = e["qpos"], e["qvel"]
-        mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        mask[ids] = True
-        self.backend.reset(mask, SimpleNamespace(qpos=qpos, qvel=qvel))
-        self.last_action[ids], self.history[ids] = e["last_action"], e["history"]
 
     def _place(self, ids: Tensor) -> None:
         """Draw a reference, start frame and augmentation for `ids` and put the worlds there."""
@@ -371,7 +248,7 @@ class TrackingEnv(VecEnv):
         mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         mask[ids] = True
         self.backend.reset(mask, SimpleNamespace(qpos=qpos, qvel=qvel))
-        a0 = self._normalise(tg["joint_pos"])
+        a0 = self.ctrl_to_action(tg["joint_pos"])
         self.last_action[ids] = a0
         step = torch.cat([tg["joint_pos"], torch.zeros(n_ids, N_ACTIONS, device=self.device), a0], dim=-1)
         self.history[ids] = step[:, None, :].expand(n_ids, CRITIC_HISTORY, HISTORY_STEP_DIM)
@@ -393,24 +270,38 @@ class TrackingEnv(VecEnv):
         """
         return {}
 
+    # --- actions and joint targets (public: the distillation teacher adapter and the replays use them) ---
+
+    def reference_joints(self, offset: int = 1) -> Tensor:
+        """(N,27) rad: the augmented reference joint targets of frame t + `offset` (1: the next action's target)."""
+        return self._targets(self.refs.frame(self.ref_idx, self.t + offset))["joint_pos"]
+
     def reference_action(self) -> Tensor:
         """(N,27) the action that commands the next (augmented) reference joints: open-loop replay.
 
         Absolute mode: the joints normalised to [-1, 1]; residual mode: zeros.
         """
-        nxt = self._targets(self.refs.frame(self.ref_idx, self.t + 1))["joint_pos"]
-        return self._normalise(nxt)
+        return self.ctrl_to_action(self.reference_joints(1))
 
-    def _ctrl(self, action: Tensor) -> Tensor:
+    def action_to_ctrl(self, action: Tensor) -> Tensor:
+        """(N,27) actions in [-1, 1] -> joint-position targets (N,27) rad in this env's action mode: absolute
+        (linear over the ctrlrange) or residual (`residual_to_ctrl`)."""
         if self.cfg.action_mode == "residual":
-            ref = self._targets(self.refs.frame(self.ref_idx, self.t + 1))["joint_pos"]
-            return torch.maximum(torch.minimum(ref + self.residual_scales * action, self.ctrl_high), self.ctrl_low)
+            return self.residual_to_ctrl(action)
         return self.ctrl_low + 0.5 * (action + 1.0) * (self.ctrl_high - self.ctrl_low)
 
-    def _normalise(self, joint_pos: Tensor) -> Tensor:
-        """Joint targets (.., 27) rad -> the absolute-mode action that commands them, in [-1, 1]."""
+    def residual_to_ctrl(self, action: Tensor) -> Tensor:
+        """(N,27) residual actions -> joint targets (N,27) rad: reference joints of frame t+1 + `residual_scales`
+        * action, clamped to the ctrlrange (whatever this env's own action mode)."""
+        ref = self.reference_joints(1)
+        return torch.maximum(torch.minimum(ref + self.residual_scales * action, self.ctrl_high), self.ctrl_low)
+
+    def ctrl_to_action(self, joint_pos: Tensor) -> Tensor:
+        """Joint targets (.., 27) rad -> the absolute-mode action that commands them, in [-1, 1] (residual
+        mode: zeros, the action that commands the reference)."""
         a = 2.0 * (joint_pos - self.ctrl_low) / (self.ctrl_high - self.ctrl_low) - 1.0
         return a.clamp(-1.0, 1.0) if self.cfg.action_mode == "absolute" else torch.zeros_like(a)
+
 
     def _targets(self, frames: dict[str, Tensor], ids: Tensor | None = None) -> dict[str, Tensor]:
         """Augmented reference targets for frames {field: (n, [K,] ...)} of envs `ids` (default all)."""
@@ -454,6 +345,11 @@ class TrackingEnv(VecEnv):
             "object_pos": R.object_pos(s.object_pos, tg["object_pos"]),
             "object_rot": R.object_rot(s.object_quat, tg["object_quat"], self.symmetry_axis),
         }
+        if self.weights.fingertip_weighted != 0:
+            terms["fingertip_weighted"] = R.fingertip_weighted(s.fingertip_pos, tg["fingertip_world"])
+        if self.weights.contact_force != 0:
+            tip_force = tac.reshape(-1, TACTILE_PIXELS) @ self.tip_pixels.T  # (N,5) N: the sensor over each P_i
+            terms["contact_force"] = R.contact_force(tip_force, R.contact_weight(tg["fingertip_dist"]))
         if self.weights.tool_point != 0:
             terms["tool_point"] = R.tool_point(s.object_pos, s.object_quat, tg["object_pos"], tg["object_quat"],
                                                self.tool_point)
@@ -495,7 +391,8 @@ class TrackingEnv(VecEnv):
             (s.fingertip_pos - s.wrist_pos[:, None]).flatten(1), s.object_pos - s.wrist_pos, s.object_quat,
             s.object_linvel, s.object_angvel, s.fingertip_dist, self.last_action,
         ], dim=-1)
-        policy = torch.cat([ref_now, state, self.tactile_map], dim=-1)
+        tactile = self.tactile_map if self.cfg.tactile_input else torch.zeros_like(self.tactile_map)
+        policy = torch.cat([ref_now, state, tactile], dim=-1)
         history = self.history.flatten(1)
         critic = [policy, future.flatten(1)]
         if "t_ref" in dict(self.spec["critic"]):
@@ -546,25 +443,6 @@ class TrackingEnv(VecEnv):
             close()
 
 
-def residual_scales(cfg: TrackingEnvConfig) -> Tensor:
-    """(27,) rad per unit residual action: arm joints, then hand joints."""
-    return torch.cat([torch.full((N_ARM_JOINTS,), cfg.residual_scale_arm), torch.full((N_ACTIONS - N_ARM_JOINTS,),
-                                                                                     cfg.residual_scale)])
-
-
 def _canonical(q: Tensor) -> Tensor:
     """Quaternions with w >= 0 (q and -q are the same rotation; the network sees one of them)."""
     return torch.where(q[..., :1] < 0, -q, q)
-
-
-def _joint1_pivot(model) -> Tensor:
-    """World position of the arm's base yaw axis (joint1 anchor) from the compiled model."""
-    import mujoco
-
-    d = mujoco.MjData(model)
-    mujoco.mj_forward(model, d)
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "joint1")
-    axis = d.xaxis[jid]
-    if abs(abs(axis[2]) - 1.0) > 1e-6:
-        raise DextagError(f"scene:joint1: expected a vertical base axis for the SE(2) augmentation, found {axis}")
-    return torch.as_tensor(d.xanchor[jid].copy(), dtype=torch.float32)

@@ -8,7 +8,10 @@ from pathlib import Path
 import tyro
 
 from dextag.errors import DextagError
-from dextag.rl.budgets import resolve_budget
+from dextag.eval.experiments import (LABELS, PAPER_ORDER, AblationArgs, SplitsArgs, ablation_jobs, reference_ids, run,
+                                     splits_jobs)
+from dextag.eval.report import write_ablation_report, write_splits_report
+from dextag.rl.tasks import config_from_argv
 
 EXPERIMENTS = {
     "ablation": "dextag.eval.cli:ablation_main",
@@ -18,32 +21,36 @@ EXPERIMENTS = {
 
 
 def _out(args, name: str) -> Path:
-    return Path(args.out or f"results/{name}_{args.object}")
+    return Path(args.out or f"results/{name}_{args.train.task}")
+
+
+def _parse(cls, argv: list[str], name: str):
+    """The experiment's options over the starting config of `--task/--preset` (as `dextag train`)."""
+    return tyro.cli(cls, args=argv, prog=f"dextag experiment {name}", default=cls(train=config_from_argv(argv)))
+
+
+def _recipe(args) -> str:
+    t = args.train
+    return (f"References: `{t.refs}`; preset `{args.preset}`, budget `{t.budget}`, actions `{t.env.action_mode}`, "
+            f"actor {list(t.model.actor_hidden)}, init std {t.model.init_std}.")
 
 
 def ablation_main(argv: list[str]) -> int:
-    from dextag.eval.experiments import LABELS, PAPER_ORDER, AblationArgs, ablation_jobs, run
-    from dextag.eval.report import write_ablation_report
-
-    args = tyro.cli(AblationArgs, args=argv)
+    args = _parse(AblationArgs, argv, "ablation")
     out = _out(args, "ablation")
     results = run(ablation_jobs(args, out), args)
-    header = (f"# Tactile reward ablation — task `{args.object}`, budget `{args.budget}`, {args.seeds} seed(s)\n\n"
-              f"References: `{args.refs}`; model `{args.model or resolve_budget(args.budget).model}`; actions `{args.action_mode}`.")
+    header = f"# Tactile reward ablation — task `{args.train.task}`, {args.seeds} seed(s)\n\n{_recipe(args)}"
     print(write_ablation_report(results, out, header, LABELS, PAPER_ORDER))
     return 0
 
 
 def splits_main(argv: list[str]) -> int:
-    from dextag.eval.experiments import SplitsArgs, reference_ids, run, splits_jobs
-    from dextag.eval.report import write_splits_report
-
-    args = tyro.cli(SplitsArgs, args=argv)
+    args = _parse(SplitsArgs, argv, "splits")
     out = _out(args, "splits")
-    jobs = splits_jobs(args, out, reference_ids(args.refs))
+    jobs = splits_jobs(args, out, reference_ids(args.train.refs))
     results = run(jobs, args)
-    header = (f"# Train/eval splits — task `{args.object}`, budget `{args.budget}`, {args.splits} split(s) per "
-              f"ratio\n\nReferences: `{args.refs}`; model `{args.model or resolve_budget(args.budget).model}`; actions `{args.action_mode}`.")
+    header = (f"# Train/eval splits — task `{args.train.task}`, {args.splits} split(s) per ratio\n\n"
+              f"{_recipe(args)}")
     text = write_splits_report(results, out, header)
     if args.student:
         text += "\n\n" + controller_report(jobs, out, args)
@@ -56,7 +63,8 @@ def controller_report(jobs, out: Path, args) -> str:
     student vs teacher completion (object-only terminations) to the splits report."""
     import json
 
-    from dextag.rl.distill import budget_config, distill_split
+    from dextag.eval.student import distill_split
+    from dextag.rl.distill_config import budget_config
     from dextag.utils.atomic import write_text_atomic
 
     lines = ["## Controller (student) after distillation", "",
@@ -65,7 +73,7 @@ def controller_report(jobs, out: Path, args) -> str:
         done = out / "students" / job.name / "split_result.json"
         res = (json.loads(done.read_text()) if done.exists() else
                distill_split(Path(job.run_dir), job.train["split"], done.parent,
-                             budget_config(args.distill_budget, iterations=args.distill_iterations, seed=args.seed)))
+                             budget_config(args.distill_budget, iterations=args.distill_iterations, seed=args.train.seed)))
         pct = lambda who: f"{100 * res['train'][who]:.1f} / {100 * res['eval'][who]:.1f}"  # noqa: E731
         lines.append(f"| {job.tags['ratio']} | {job.tags['split']} | {pct('student')} | {pct('teacher')} |")
     lines += ["", f"Object-only terminations (the student sees no hand reference); one DAgger run per split "

@@ -38,9 +38,9 @@ def run_job(job: Job, threads: int = 1) -> dict:
         return json.loads(result_path.read_text())
     import torch
 
-    from dextag.rl.checkpoint import CONFIG_FILE, LAST, checkpoint_dir
+    from dextag.eval.teacher import evaluate_run
     from dextag.rl.config import config_from_dict
-    from dextag.rl.evaluate import evaluate_run
+    from dextag.rl.run_dir import CONFIG_FILE, LAST, checkpoint_dir
     from dextag.rl.train import resume, train
 
     torch.set_num_threads(threads)

@@ -12,6 +12,10 @@ import time
 import numpy as np
 import torch
 
+from dextag.data.store import open_dataset
+from dextag.geometry import mat_to_quat
+from dextag.kinematics.chain import XARM_HOME
+from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch, retarget_demos, retarget_hand
 from dextag.utils.bench import record
 
 
@@ -25,15 +29,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--no-append", action="store_true", help="print only, do not append to BENCHMARKS.md")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
-    from dextag.geometry import mat_to_quat
-    from dextag.retarget.kinematics import XARM_HOME
-    from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch, retarget_hand
-
     hand, arm = default_chains()
     cfg = RetargetConfig()
     if args.data:  # whole demos, as `dextag retarget` solves them (arms of several demos in one batch)
-        from dextag.data.store import open_dataset
-
         ds = open_dataset(args.data)
         demos = []
         for d in ds:
@@ -60,8 +58,6 @@ def main(argv: list[str]) -> int:
     n = sum(len(x) for x in tips)
     extra = {}
     if args.data:  # the whole `dextag retarget` path: glove gates, grasp-centred palm, squeeze, table clamp
-        from dextag.retarget.reference import retarget_demos
-
         t0 = time.perf_counter()
         for a in range(0, len(demos), cfg.arm_batch):
             retarget_demos(demos[a:a + cfg.arm_batch], hand, arm, cfg)

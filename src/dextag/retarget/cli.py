@@ -15,6 +15,7 @@ from pathlib import Path
 import tyro
 
 from dextag.errors import DextagError
+from dextag.retarget.reference import RetargetConfig, retarget_dataset
 
 
 @dataclass
@@ -37,8 +38,6 @@ def main(argv: list[str]) -> int:
         raise DextagError(f"{args.input}: expected a dataset file, found nothing")
     if args.out.resolve() == args.input.resolve():
         raise DextagError(f"{args.out}: expected an output path different from the input")
-    from dextag.retarget.reference import RetargetConfig, retarget_dataset
-
     summary = retarget_dataset(args.input, args.out, RetargetConfig(scale_fingertips=not args.no_scale))
     bad = {k: v["unreachable_frames"] for k, v in summary["demos"].items() if v["unreachable_frames"]}
     print(json.dumps({"out": str(args.out), "demos": len(summary["demos"]),

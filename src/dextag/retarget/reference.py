@@ -2,7 +2,7 @@
 
 Hand: the demo's fingertip positions (wrist frame) are scaled by the robot/human hand-size ratio (estimated
 per demo from the extended hand: the 95th percentile of the middle fingertip's distance from the wrist),
-then solved by batched damped least squares (`retarget.ik.solve_hand`, pinch-preserving thumb-finger
+then solved by batched damped least squares (`kinematics.ik.solve_hand`, pinch-preserving thumb-finger
 terms) in two passes: pass 1 from the mid posture, pass 2 warm-started from pass 1 and pulled toward its
 moving average (temporal smoothness). Contact-aware steps, driven by the glove's fingertip gates
 (`tactile.maps.fingertip_gates` of the background-corrected map), because a scaled hand that copies the
@@ -25,10 +25,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
+from dextag.assets.scene import SceneConfig
+from dextag.assets.wuji_hand import build_hand
+from dextag.assets.xarm7 import adapter_transform
+from dextag.data.store import open_dataset, write_dataset
 from dextag.geometry import quat_apply, quat_conj, quat_to_mat
-from dextag.retarget.ik import ArmIKConfig, HandIKConfig, clearance_residual, rot_error, solve_arm, solve_hand
-from dextag.retarget.kinematics import XARM_HOME, ArmChain, HandChain
+from dextag.kinematics.chain import XARM_HOME, ArmChain, HandChain
+from dextag.kinematics.ik import ArmIKConfig, HandIKConfig, clearance_residual, rot_error, solve_arm, solve_hand
 from dextag.retarget.table_check import ARM_TABLE_KEY, arm_table_contact
+from dextag.tactile.maps import fingertip_gates
 
 Tensor = torch.Tensor
 F64 = torch.float64
@@ -89,10 +94,6 @@ class Retargeted:
 
 def default_chains() -> tuple[HandChain, ArmChain]:
     """The robot hand from B's MJCF builder, the arm placed as in B's default scene."""
-    from dextag.assets.scene import SceneConfig
-    from dextag.assets.wuji_hand import build_hand
-    from dextag.assets.xarm7 import adapter_transform
-
     scene = SceneConfig()
     hand = HandChain.from_mjmodel(build_hand().compile())
     mount_pos, mount_quat = adapter_transform(scene.arm)
@@ -159,8 +160,6 @@ def demo_gates(demo) -> np.ndarray | None:
     """(T,5) bool tactile fingertip gates of a demo's background-corrected map, None without tactile."""
     if demo.tactile is None:
         return None
-    from dextag.tactile.maps import fingertip_gates
-
     return fingertip_gates(torch.as_tensor(np.nan_to_num(np.asarray(demo.tactile, dtype=np.float32)))).numpy()
 
 
@@ -353,8 +352,6 @@ def retarget_demo(demo, hand: HandChain, arm: ArmChain, cfg: RetargetConfig = Re
 
 def retarget_dataset(path_in, path_out, cfg: RetargetConfig = RetargetConfig(), progress: bool = True) -> dict:
     """Fill hand_qpos/arm_qpos (+ residual extras) of every demo of `path_in`, write `path_out`."""
-    from dextag.data.store import open_dataset, write_dataset
-
     torch.set_num_threads(1)
     ds = open_dataset(path_in)
     hand, arm = default_chains()

@@ -2,7 +2,7 @@
 
 A kinematic check in the scene's MJCF (collision detection only, no dynamics), because a reference that
 puts the arm into the table ends every episode passing there with an `arm_contact` termination. The IK's
-clearance term (`retarget.ik`) keeps the forearm up; what remains are frames where the demo's palm itself
+clearance term (`kinematics.ik`) keeps the forearm up; what remains are frames where the demo's palm itself
 is too low for the robot's flange.
 """
 
@@ -13,14 +13,15 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
+from dextag.assets.scene import build_scene
+
+from dextag.assets.xarm7_constants import ARM_BODIES
+
 ARM_TABLE_KEY = "arm_table_contact"  # demo extra, (T,) int8
 
 
 @lru_cache(maxsize=1)
 def _scene() -> tuple[mujoco.MjModel, frozenset[int], int]:
-    from dextag.assets.scene import build_scene
-    from dextag.assets.xarm7_constants import ARM_BODIES
-
     model = build_scene("pen").compile()
     # link_base stands on the table: every posture touches it there
     arm = frozenset(model.body(n).id for n in ARM_BODIES[1:] + ("hand_adapter",))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from dextag.envs.augment import AugmentConfig
 from dextag.envs.obs import critic_has_t_ref, obs_spec
-from dextag.envs.tracking import TrackingEnvConfig
+from dextag.envs.config import TrackingEnvConfig
 from dextag.errors import DextagError
 from dextag.rl.budgets import Budget, resolve_budget
 from dextag.utils.dataclass_io import from_dict, to_dict
@@ -122,7 +122,7 @@ ENV_CLASSES = ("tracking", "maniptrans")
 CONFIG_FORMAT = "dextag-train/2"
 # `dextag train` flags of the first config format (one flat level) -> their field in today's tree
 _V1_FIELDS = {"variant": ("env", "variant"), "action_mode": ("env", "action_mode"),
-              "frame0_fraction": ("env", "rsi_frame0_fraction"), "bank_fraction": ("env", "rsi_bank_fraction"),
+              "frame0_fraction": ("env", "rsi_frame0_fraction"),
               "reward_scale": ("env", "reward_scale"), "tool_point_weight": ("env", "rewards", "tool_point"),
               "tool_point_limit": ("env", "terminations", "tool_point_functional")}
 
@@ -149,6 +149,9 @@ def _from_v1(flat: dict, where: str) -> TrainConfig:
             for key in path[:-1]:
                 node = node[key]
             node[path[-1]] = flat.pop(old)
+    # the state bank (training starts from the policy's own states) was measured not to help and removed:
+    # evaluation never used it; a resumed run trains without it
+    flat.pop("bank_fraction", None)
     task = flat.get("task", "pen")
     env["object"] = task.removesuffix("-pickup")
     env["phases"] = ["approach", "pickup"] if task.endswith("-pickup") else []

@@ -43,6 +43,5 @@ def make_env(cfg: TrainConfig, mode: str, ids: list[str] | None, num_envs: int |
         seed=cfg.seed if seed is None else seed, device=cfg.device, student=student, terminations=limits,
         # one backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch
         backend="warp" if str(cfg.device).startswith("cuda") else "cpu",
-        action_mode="absolute" if student else cfg.env.action_mode,
-        rsi_bank_fraction=0.0 if student else cfg.env.rsi_bank_fraction)
+        action_mode="absolute" if student else cfg.env.action_mode)
     return ENV_CLASSES[cfg.env_class](env_cfg, refs)

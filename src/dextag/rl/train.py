@@ -11,7 +11,6 @@ train … --device cuda:<LOCAL_RANK>`; rsl_rl's runner reads WORLD_SIZE/RANK its
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import importlib
 import io
@@ -29,9 +28,9 @@ from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
 from dextag.errors import DextagError
-from dextag.rl.checkpoint import CONFIG_FILE, PROGRESS_FILE, load_checkpoint, save_checkpoint
-from dextag.rl.config import TrainConfig, config_to_dict, load_config, rsl_rl_cfg
-from dextag.utils.atomic import atomic_path, write_text_atomic
+from dextag.rl.config import CONFIG_FORMAT, TrainConfig, config_to_dict, load_config, rsl_rl_cfg
+from dextag.rl.run_dir import CONFIG_FILE, append_progress, load_checkpoint, save_checkpoint, truncate_progress
+from dextag.utils.atomic import write_text_atomic
 
 PROGRESS_FIELDS = ("iteration", "env_steps", "wall_s", "steps_per_s", "mean_reward", "mean_episode_length",
                    "completion", "value_loss", "surrogate_loss", "entropy", "action_std")
@@ -172,26 +171,13 @@ class TeacherRunner(OnPolicyRunner):
 
     def _truncate_progress(self) -> None:
         """Drop learning-curve rows newer than the restored checkpoint (a hard kill can leave some)."""
-        path = self.run / PROGRESS_FILE
-        if not path.exists():
-            return
-        with open(path, newline="") as f:
-            rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= self.iterations_done]
-        with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
-            writer.writeheader()
-            writer.writerows(rows)
+        truncate_progress(self.run, self.iterations_done, PROGRESS_FIELDS)
 
     def _append_progress(self, row: dict) -> None:
         if self.logger.disable_logs:
             return
-        path = self.run / PROGRESS_FILE
-        new = not path.exists()
-        with open(path, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
-            if new:
-                writer.writeheader()
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+        append_progress(self.run, {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()},
+                        PROGRESS_FIELDS)
 
 
 @contextlib.contextmanager
@@ -214,7 +200,7 @@ def default_run_dir(cfg: TrainConfig) -> Path:
 
 def write_config(run: Path, cfg: TrainConfig, train_cfg: dict) -> None:
     budget = cfg.resolved_budget()
-    payload = {"train": config_to_dict(cfg), "rsl_rl": train_cfg,
+    payload = {"format": CONFIG_FORMAT, "train": config_to_dict(cfg), "rsl_rl": train_cfg,
                "budget": {"name": budget.name, "env_steps": budget.env_steps, "num_envs": budget.num_envs,
                           "steps_per_env": budget.steps_per_env, "iterations": budget.iterations}}
     write_text_atomic(run / CONFIG_FILE, json.dumps(payload, indent=2) + "\n")

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 import tyro
 
-from dextag.sensors.camera import WristCameraConfig
+from dextag.assets.scene import build_scene
+from dextag.sensors.camera import WristCamera, WristCameraConfig, add_wrist_camera, to_point_cloud
+from dextag.utils.bench import record
 
 
 @dataclass
@@ -30,10 +32,6 @@ def main(argv: list[str]) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
     from mujoco import batch as mjb
-
-    from dextag.assets.scene import build_scene
-    from dextag.sensors.camera import WristCamera, add_wrist_camera, to_point_cloud
-    from dextag.utils.bench import record
 
     args = tyro.cli(Args, args=argv)
     import torch

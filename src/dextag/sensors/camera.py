@@ -27,6 +27,8 @@ import numpy as np
 import torch
 
 from dextag.assets.wuji_constants import PALM_BODY
+from dextag.errors import DextagError
+from dextag.geometry import quat_to_mat
 
 
 @dataclass(frozen=True)
@@ -60,8 +62,6 @@ def add_wrist_camera(spec: mujoco.MjSpec, cfg: WristCameraConfig = WristCameraCo
     """Add the depth camera to `cfg.body` of a scene spec (in place); returns the camera element."""
     body = spec.body(cfg.body)
     if body is None:
-        from dextag.errors import DextagError
-
         raise DextagError(f"wrist camera:body: expected a body named {cfg.body!r} in the scene, found none")
     return body.add_camera(name=cfg.name, pos=cfg.pos, xyaxes=cfg.xyaxes, fovy=cfg.fovy_deg)
 
@@ -88,8 +88,6 @@ def camera_local_mat(cfg: WristCameraConfig) -> np.ndarray:
 
 def camera_pose(body_pos, body_quat, cfg: WristCameraConfig) -> tuple[np.ndarray, np.ndarray]:
     """Camera position (N,3) m and axes (N,3,3) in the world, from the palm pose (N,3), (N,4) wxyz world."""
-    from dextag.geometry import quat_to_mat
-
     body_mat = quat_to_mat(torch.tensor(np.asarray(body_quat, np.float64))).numpy()  # (N,3,3)
     pos = np.asarray(body_pos, np.float64) + body_mat @ np.asarray(cfg.pos, np.float64)
     return pos, body_mat @ camera_local_mat(cfg)
@@ -106,8 +104,6 @@ class WristCamera:
         self.model, self.cfg = model, cfg
         self.body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, cfg.body)
         if self.body_id < 0:
-            from dextag.errors import DextagError
-
             raise DextagError(f"wrist camera:body: expected a body named {cfg.body!r} in the model, found none")
         self.cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, cfg.name)  # -1: not added (ray casting only)
         self.local_dirs = pixel_directions(cfg)  # (R,3) camera frame

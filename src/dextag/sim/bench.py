@@ -26,8 +26,16 @@ import numpy as np
 import torch
 import tyro
 
+from dextag.assets.ik import palm_ik
+from dextag.assets.objects import get_object
+from dextag.assets.scene import build_scene
 from dextag.constants import CONTROL_SUBSTEPS, N_ARM_JOINTS
 from dextag.errors import DextagError
+from dextag.geometry import mat_to_quat
+from dextag.sim.backend import make_backend
+from dextag.sim.model import prepare_model
+from dextag.tactile.points import tactile_points
+from dextag.tactile.sensor import TactileSensor
 from dextag.utils.bench import record
 
 
@@ -51,18 +59,12 @@ class Args:
 
 
 def _scene(obj_name: str):
-    from dextag.assets.objects import get_object
-    from dextag.assets.scene import build_scene
-
     obj = get_object(obj_name)
     return build_scene(obj), obj
 
 
 def _press_pose(sim, backend) -> np.ndarray:
     """Arm joints (7,) putting the palm face down across the pen, commanded 12 mm into it (arm IK)."""
-    from dextag.assets.ik import palm_ik
-    from dextag.geometry import mat_to_quat
-
     # palm frame in world: palmar normal (+x) down, fingers (+z) along +y, across the pen (world x)
     rot = torch.tensor([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]], dtype=torch.float64)
     target = np.array([0.0, -0.04, 0.0161])  # palm origin: face 14 mm off the origin, pen top at 14 mm
@@ -83,11 +85,6 @@ def _rate(fn, n_steps: int, num_envs: int, sync) -> tuple[float, float]:
 
 
 def bench_one(args: Args, num_envs: int) -> dict:
-    from dextag.sim import make_backend
-    from dextag.sim.model import prepare_model
-    from dextag.tactile.points import tactile_points
-    from dextag.tactile.sensor import TactileSensor
-
     spec, obj = _scene(args.object)
     sim = prepare_model(spec)
     kw = {"nthread": args.threads} if args.backend == "cpu" else {}

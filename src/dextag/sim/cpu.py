@@ -20,9 +20,9 @@ from torch import Tensor
 
 from dextag.assets.scene import sync_act
 from dextag.constants import CONTROL_SUBSTEPS, N_ACTIONS
-from dextag.sim.backend import SimState
 from dextag.sim.model import SceneNames, SimModel, prepare_model
 from dextag.sim.readout import Readout, to_numpy_mask
+from dextag.sim.state import SimState
 
 
 def _as_sim_model(model: Any, names: SceneNames) -> SimModel:

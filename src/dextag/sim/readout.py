@@ -14,8 +14,8 @@ import torch
 from torch import Tensor
 
 from dextag.geometry import quat_apply, quat_conj
-from dextag.sim.backend import BAD_QPOS_LIMIT, BAD_QVEL_LIMIT, SimState
 from dextag.sim.model import SimModel
+from dextag.sim.state import BAD_QPOS_LIMIT, BAD_QVEL_LIMIT, SimState
 from dextag.tactile.sdf import compile_parts, object_sdf
 
 _GEOM_TYPES = {

@@ -20,9 +20,10 @@ from torch import Tensor
 
 from dextag.assets.scene import sync_act
 from dextag.constants import CONTROL_SUBSTEPS, N_ACTIONS
-from dextag.sim.backend import SimState
+from dextag.errors import DextagError
 from dextag.sim.model import SceneNames, SimModel, prepare_model
 from dextag.sim.readout import Readout, to_numpy_mask
+from dextag.sim.state import SimState
 
 
 def _import_warp():
@@ -33,8 +34,6 @@ def _import_warp():
         from mujoco_warp._src import sensor as mjw_sensor
         from mujoco_warp._src import smooth as mjw_smooth
     except ImportError as err:  # optional dependency (extra "warp")
-        from dextag.errors import DextagError
-
         raise DextagError(f"sim:warp: expected mujoco-warp to be installed (pip install -e '.[warp]'), found {err}") from None
     return wp, mjw, mjw_forward, mjw_sensor, mjw_smooth
 

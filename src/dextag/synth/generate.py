@@ -26,7 +26,6 @@ the summary's `physics_failed_demos`.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,51 +33,28 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dextag.constants import DEMO_FPS
+from dextag.assets.objects import get_object
+from dextag.data.calibrate import background, calibration_maps
+from dextag.data.importers.wuji_glove import import_recording
 from dextag.data.recording import Streams
-from dextag.data.validate import FINGER_ORDER_TOL, fingertips_in_order
 from dextag.data.recording_gen import write_recording
-from dextag.errors import DextagError
-from dextag.geometry import mat_to_quat, quat_conj, quat_mul, quat_apply, quat_slerp, quat_to_mat
+from dextag.data.store import write_dataset
+from dextag.errors import DextagError, ValidationError
+from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_slerp
+from dextag.glove.layout import load_layout
 from dextag.synth import noise as noise_models
-from dextag.synth.glove import GloveConfig, GloveSensor
-from dextag.synth.grasp import HandGeometry, finger_of_body, hand_object_gaps, posture
+from dextag.synth.config import SynthConfig
+from dextag.synth.glove import GloveSensor
+from dextag.synth.grasp import HandGeometry, posture
 from dextag.synth.human_hand import HumanHand, HumanHandParams
 from dextag.synth.object_geom import ObjectGeom
-from dextag.synth.replay import HandMotion, ReplayConfig, ReplayResult, object_errors, simulate
-from dextag.synth.script import PLANS, DemoScripter, TrueMotion
+from dextag.synth.motion import PLANS
+from dextag.synth.script import DemoScripter
+from dextag.synth.truth import Truth, derive_truth, rejection, replays_consistently, simulate_plan
+from dextag.utils.atomic import write_text_atomic
 
 F64 = torch.float64
 CALIBRATION_POSES = ("open", "relaxed", "half_fist", "fist", "pinch", "tripod", "power")
-CONTACT_GAP = 0.0005  # m: a hand part touches the object when its surface gap is below this
-LIFTED_CLEARANCE = 0.002  # m: an object whose lowest point is this far above the table is off it
-
-
-@dataclass(frozen=True)
-class SynthConfig:
-    """Rates (Hz) of the simulated devices, the demonstrator pool, the glove."""
-
-    fps: float = DEMO_FPS  # truth is scripted at this rate
-    fingertip_rate: float = 60.0  # EMF modules (glove device clock)
-    tracker_rate: float = 72.0  # Quest controller
-    camera_rate: float = 30.0  # object pose estimator
-    demonstrators: int = 3  # hands in the pool; each demo uses one
-    glove: GloveConfig = field(default_factory=GloveConfig)
-    controller_to_wrist_pos: tuple[float, float, float] = (0.06, 0.0, 0.02)  # = ImportConfig default
-    calibration_seconds: float = 1.0  # per calibration pose
-    fmt: str = "jsonl"
-    physics: bool = True  # record the plan as simulated in MuJoCo (False: the kinematic plan itself)
-    max_attempts: int = 12  # plans drawn per demo until one holds in physics. Hammer plans hold 6-13 % of the time
-    # (seed 0: 6.3 %, 64 of 140 demos kept failed even with 12); a rejected plan stops simulating once it cannot pass
-    max_off_plan_share: float = 0.2  # of frames the simulated object may be outside the limits of the planned pose
-    max_penetration: float = 0.003  # m, clean-demo rule on the recorded truth
-    min_lift: float = 0.02  # m: the simulated object must clear the table by this much (every plan picks it up)
-    require_replay: bool = True  # the recorded demo must also pass the consistency replay (`replay.replay`)
-    sim: ReplayConfig = field(default_factory=ReplayConfig)  # the physics (same as the consistency replay)
-    write_letters: int = 0  # > 0: pen demos write a word of this many random capitals (`dextag traj`'s font);
-    # 0: 2-4 random strokes
-    same_plan: tuple[int, int] | None = None  # (demo index, attempt): every demo replays that one plan and writes
-    # its own word (drawn from [seed, k, WORD_STREAM]); one attempt each, kept whatever the physics does
 
 
 def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -102,116 +78,6 @@ def _stamps(duration: float, rate: float, rng: np.random.Generator, jitter: floa
     t = np.arange(n) / rate + rng.uniform(-jitter, jitter, n) / rate
     t[0], t[-1] = 0.0, min(t[-1], duration)
     return np.sort(np.clip(t, 0.0, duration))
-
-
-@dataclass
-class Truth:
-    """The true demo at `fps` plus its derived contacts (all numpy)."""
-
-    motion: TrueMotion
-    tip_pos: np.ndarray  # (T,5,3) wrist frame (EMF point)
-    tip_quat: np.ndarray  # (T,5,4)
-    wrist_quat: np.ndarray  # (T,4)
-    object_quat: np.ndarray  # (T,4)
-    contact: np.ndarray  # (T,5) distal pad touches
-    finger_contact: np.ndarray  # (T,5) any link touches
-    palm_contact: np.ndarray  # (T,)
-    tip_gap: np.ndarray  # (T,5) m
-    max_penetration: np.ndarray  # (T,) m
-    object_clearance: np.ndarray  # (T,) m: the object's lowest surface point above the table (z = 0)
-    force: np.ndarray  # (T,24,32) N per pixel
-
-
-def part_gaps(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, m: TrueMotion):
-    """Surface gaps (m, < 0 inside) per frame: any link of each finger (T,5), its distal pad (T,5), the palm (T,),
-    and the deepest penetration of any part (T,) (>= 0)."""
-    cap_gap, palm_gap = hand_object_gaps(hand, geom, obj, torch.as_tensor(m.q), torch.as_tensor(m.wrist_pos),
-                                         torch.as_tensor(m.wrist_rot), torch.as_tensor(m.object_pos),
-                                         torch.as_tensor(m.object_rot))
-    fingers = finger_of_body(geom.cap_body)
-    distal = (geom.cap_body - 1) % 4 == 3
-    per = torch.stack([cap_gap[:, fingers == f].amin(1) for f in range(5)], 1)
-    tip = torch.stack([cap_gap[:, (fingers == f) & distal].amin(1) for f in range(5)], 1)
-    pen = torch.maximum(-cap_gap.amin(1), -palm_gap.amin(1)).clamp_min(0.0)
-    return per, tip, palm_gap.amin(1), pen
-
-
-def derive_truth(hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, m: TrueMotion, glove: GloveSensor) -> Truth:
-    q = torch.as_tensor(m.q)
-    wp, wr = torch.as_tensor(m.wrist_pos), torch.as_tensor(m.wrist_rot)
-    op, orr = torch.as_tensor(m.object_pos), torch.as_tensor(m.object_rot)
-    fk = hand.chain.fk(q)
-    per, tip, palm, pen = part_gaps(hand, geom, obj, m)
-    return Truth(m, fk.tip_pos.numpy(), fk.tip_quat.numpy(), mat_to_quat(wr).numpy(), mat_to_quat(orr).numpy(),
-                 (tip < CONTACT_GAP).numpy(), (per < CONTACT_GAP).numpy(), (palm < CONTACT_GAP).numpy(),
-                 tip.numpy(), pen.numpy(), object_clearance(obj, m), glove.forces(hand, obj, q, wp, wr, op, orr))
-
-
-def object_clearance(obj: ObjectGeom, m: TrueMotion) -> np.ndarray:
-    """(T,) height of the object's lowest surface sample above the table; about 0 while it rests on it."""
-    low = (obj.cached_samples().numpy() @ m.object_rot.transpose(0, 2, 1))[..., 2].min(1)
-    return m.object_pos[:, 2] + low
-
-
-def max_off_frames(n_frames: int, min_share: float) -> int:
-    """The most frames outside the limits a run of `n_frames` may have and still keep `min_share` of them within."""
-    return n_frames - math.ceil(min_share * n_frames - 1e-9)
-
-
-def simulate_plan(plan: TrueMotion, hand: HumanHand, geom: HandGeometry, obj: ObjectGeom, cfg: SynthConfig,
-                  stop_early: bool = False) -> tuple[TrueMotion, ReplayResult]:
-    """The plan as it happens in physics, and how far the simulated object stays from the planned one.
-    `stop_early`: stop simulating once the plan can no longer pass (the trace is then only good for rejecting it)."""
-    _, tip, _, _ = part_gaps(hand, geom, obj, plan)
-    intent = HandMotion(plan.fps, plan.q, plan.wrist_pos, mat_to_quat(torch.as_tensor(plan.wrist_rot)).numpy(),
-                        plan.object_pos, mat_to_quat(torch.as_tensor(plan.object_rot)).numpy(), plan.held,
-                        (tip < CONTACT_GAP).numpy())
-    limit = max_off_frames(len(plan.q), 1.0 - cfg.max_off_plan_share) if stop_early else None
-    trace = simulate(intent, hand.params, obj.name, cfg.sim, max_off_frames=limit)
-    on_plan = object_errors(trace.object_pos, trace.object_quat, intent.object_pos, intent.object_quat, obj.name,
-                            1.0 - cfg.max_off_plan_share)
-    physical = dataclasses.replace(
-        plan, q=trace.hand_q, wrist_pos=trace.palm_pos, wrist_rot=quat_to_mat(torch.as_tensor(trace.palm_quat)).numpy(),
-        object_pos=trace.object_pos, object_rot=quat_to_mat(torch.as_tensor(trace.object_quat)).numpy())
-    return physical, on_plan
-
-
-def recorded_motion(truth: Truth) -> HandMotion:
-    """What the consistency replay reads back from this demo's truth extras."""
-    m = truth.motion
-    return HandMotion(m.fps, m.q, m.wrist_pos, truth.wrist_quat, m.object_pos, truth.object_quat, m.held,
-                      truth.contact)
-
-
-def replays_consistently(truth: Truth, hand: HumanHand, obj: ObjectGeom, cfg: SynthConfig) -> bool:
-    """The consistency replay on the recorded truth: the hand driven along it, the object free, keeps the object
-    within the paper limits of its recorded pose (the replay infers the grip from the recorded joints + squeeze,
-    the generation had the plan's; a grip that held in generation can be too weak on replay)."""
-    motion = recorded_motion(truth)
-    trace = simulate(motion, hand.params, obj.name, cfg.sim,
-                     max_off_frames=max_off_frames(len(motion.q), cfg.sim.min_frame_share))
-    return object_errors(trace.object_pos, trace.object_quat, motion.object_pos, motion.object_quat, obj.name,
-                         cfg.sim.min_frame_share).passed
-
-
-def rejection(on_plan: ReplayResult, truth: Truth, cfg: SynthConfig) -> str | None:
-    """Why a simulated plan is a failed demonstration (None: it is not): the object left the plan, a hand part
-    went deeper than `max_penetration`, the object never cleared the table by `min_lift`, an object off the table
-    was touched by < 2 hand parts (dropped), or the object pushed one fingertip across its neighbour."""
-    if not on_plan.passed:
-        return "off_plan"
-    if truth.object_clearance.max() < cfg.min_lift:  # a plan whose object never leaves the table stays "on plan"
-        return "not_lifted"
-    if truth.max_penetration.max() > cfg.max_penetration:
-        return "penetration"
-    lifted = truth.object_clearance > LIFTED_CLEARANCE
-    if ((truth.finger_contact.sum(1) + truth.palm_contact)[lifted] < 2).any():
-        return "unsupported"
-    # the human model's fingers do not collide with each other: an object can push one across its neighbour, a
-    # recording the importer rejects (validate.fingertips_in_order); half the tolerance leaves room for EMF noise
-    if not fingertips_in_order(truth.tip_pos, FINGER_ORDER_TOL / 2):
-        return "crossed_fingers"
-    return None
 
 
 @dataclass
@@ -367,8 +233,6 @@ class _Context:
 
     @classmethod
     def build(cls, object_name: str, noise: str, seed: int, out: Path, cfg: SynthConfig) -> "_Context":
-        from dextag.assets.objects import get_object
-
         torch.set_num_threads(1)  # small tensors: threads only add contention on a shared CPU
         obj = ObjectGeom.from_spec(object_name, get_object(object_name))
         root = np.random.default_rng([seed, 1 << 20])
@@ -391,8 +255,6 @@ class _Context:
         recording and draw record (`<id>.draw.json`, written last) are already in `out` is not drawn again, so an
         interrupted run resumes where it stopped."""
         import json
-
-        from dextag.utils.atomic import write_text_atomic
 
         demo_id = f"{self.object_name}_{self.seed:03d}_{k:04d}"
         path, record = self.out / f"{demo_id}.{self.cfg.fmt}", self.out / f"{demo_id}.draw.json"
@@ -480,11 +342,6 @@ def generate(object_name: str, n: int, noise: str, seed: int, out_dir: str | Pat
 def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str | Path, work_dir: str | Path,
                        cfg: SynthConfig = SynthConfig(), progress: bool = True, workers: int = 1) -> dict:
     """generate -> calibrate -> import -> one HDF5 dataset at `out`. Returns a summary dict."""
-    from dextag.data.calibrate import background, calibration_maps
-    from dextag.data.importers.wuji_glove import import_recording
-    from dextag.data.layout import load_layout
-    from dextag.data.store import write_dataset
-
     t0 = time.perf_counter()
     gen = generate(object_name, n, noise, seed, work_dir, cfg, progress, workers=workers)
     summary = import_raw(gen.demos, gen.calibration, out, noise, seed)
@@ -498,12 +355,6 @@ def synthesize_dataset(object_name: str, n: int, noise: str, seed: int, out: str
 def import_raw(demo_paths, calibration_paths, out: str | Path, noise: str = "", seed: int = 0) -> dict:
     """Calibrate + import raw recordings into one dataset. Demos the schema rejects (e.g. a short piece left
     after a long stream gap) are dropped and listed in the summary instead of failing the whole dataset."""
-    from dextag.data.calibrate import background, calibration_maps
-    from dextag.data.importers.wuji_glove import import_recording
-    from dextag.data.layout import load_layout
-    from dextag.data.store import write_dataset
-    from dextag.errors import ValidationError
-
     layout = load_layout()
     bg = background(calibration_maps(calibration_paths), layout.valid)
     demos, report = [], []

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from dextag.data.layout import GloveLayout, load_layout
 from dextag.geometry import quat_to_mat
+from dextag.glove.layout import GloveLayout, load_layout
 from dextag.synth.human_hand import HumanHand, body_frames
 
 Tensor = torch.Tensor

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from dextag.geometry import axis_angle_to_quat, quat_to_mat
-from dextag.retarget.ik import HandIKConfig, solve_hand
+from dextag.kinematics.ik import HandIKConfig, solve_hand
 from dextag.synth.human_hand import HumanHand, body_frames
 from dextag.synth.object_geom import ObjectGeom
 

@@ -17,7 +17,9 @@ import mujoco
 import numpy as np
 import torch
 
-from dextag.retarget.kinematics import HAND_BODY_NAMES, HandChain, HandFK
+from dextag.assets.wuji_hand import build_hand
+from dextag.geometry import quat_to_mat
+from dextag.kinematics.chain import HAND_BODY_NAMES, HandChain, HandFK
 
 Tensor = torch.Tensor
 N_BODIES = 21
@@ -45,8 +47,6 @@ class HumanHandParams:
 
 def build_human_spec(params: HumanHandParams) -> mujoco.MjSpec:
     """B's WUJI hand spec, scaled and re-skinned for `params` (palm fixed at the origin, no free joint)."""
-    from dextag.assets.wuji_hand import build_hand
-
     spec = build_hand()  # radians, like every dextag spec
     spec.modelname = "human_hand"
     seg = np.asarray(params.segment_scale)
@@ -97,8 +97,6 @@ def _body_index(name: str) -> int:
 
 def read_primitives(model: mujoco.MjModel) -> Primitives:
     """Capsules and boxes (collision only, contype != 0) of a compiled hand model."""
-    from dextag.geometry import quat_to_mat
-
     cb, ca, cbb, cr, bc, brot, bh = [], [], [], [], [], [], []
     for g in range(model.ngeom):
         if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:

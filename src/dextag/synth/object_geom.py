@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dextag.geometry import quat_apply, quat_to_mat
+from dextag.geometry import quat_apply, quat_mul, quat_to_mat
 from dextag.tactile.sdf import compile_parts, object_sdf
 
 Tensor = torch.Tensor
@@ -109,8 +109,6 @@ class ObjectGeom:
             ang = np.arctan2(s, c)
             q0 = torch.cat([torch.tensor([np.cos(ang / 2)]), v / s * np.sin(ang / 2)]).double()
         qz = torch.tensor([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)], dtype=torch.float64)
-        from dextag.geometry import quat_mul
-
         return quat_mul(qz, q0)
 
     def rest_height(self, quat: Tensor, samples: Tensor | None = None) -> float:

@@ -23,9 +23,15 @@ import mujoco
 import numpy as np
 import torch
 
+from dextag.assets import collision
+from dextag.assets.objects import get_object
+from dextag.assets.scene import add_object
 from dextag.constants import OBJECT_POS_LIMIT, OBJECT_ROT_LIMIT_DEG
-from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_slerp
-from dextag.synth.human_hand import PALM_BODY, HumanHandParams, build_human_spec
+from dextag.errors import DextagError
+from dextag.geometry import quat_apply, quat_conj, quat_mul, quat_slerp, quat_to_mat
+from dextag.synth.grasp import _sdf_and_normal
+from dextag.synth.human_hand import PALM_BODY, HumanHand, HumanHandParams, build_human_spec
+from dextag.synth.object_geom import ObjectGeom
 
 
 PALM_TARGET = "palm_target"
@@ -72,8 +78,6 @@ class HandMotion:
         missing = [k for k in ("human_hand", "true_hand_q", "true_wrist_pos", "true_wrist_quat", "true_object_pos",
                                "true_object_quat") if k not in ex]
         if missing:
-            from dextag.errors import DextagError
-
             raise DextagError(f"{demo.demo_id}: expected synthetic ground truth in extras, missing {', '.join(missing)}")
         contact = np.asarray(ex["true_contact"]).astype(bool)
         return cls(float(demo.fps), np.asarray(ex["true_hand_q"], dtype=np.float64),
@@ -115,10 +119,6 @@ def params_from_row(row: np.ndarray) -> HumanHandParams:
 
 
 def build_replay_model(params: HumanHandParams, object_name: str, cfg: ReplayConfig) -> mujoco.MjModel:
-    from dextag.assets import collision
-    from dextag.assets.objects import get_object
-    from dextag.assets.scene import add_object
-
     spec = build_human_spec(params)
     spec.option.timestep = cfg.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -174,12 +174,6 @@ def squeeze_offsets(motion: HandMotion, params: HumanHandParams, object_name: st
     normal at the pad; w_f ramps from 0 to 1 over `squeeze_ramp` s after the pad first touches the object while held
     (a finger that arrives first does not shove the object away before the others close).
     """
-    from dextag.assets.objects import get_object
-    from dextag.geometry import quat_to_mat
-    from dextag.synth.grasp import _sdf_and_normal
-    from dextag.synth.human_hand import HumanHand
-    from dextag.synth.object_geom import ObjectGeom
-
     hand = HumanHand.build(params)
     obj = ObjectGeom.from_spec(object_name, get_object(object_name))
     q = torch.as_tensor(motion.q, dtype=torch.float64)
@@ -281,8 +275,6 @@ def simulate(motion: HandMotion, params: HumanHandParams, object_name: str, cfg:
 def object_errors(sim_pos: np.ndarray, sim_quat: np.ndarray, ref_pos: np.ndarray, ref_quat: np.ndarray,
                   object_name: str, min_frame_share: float) -> ReplayResult:
     """Per-frame object error of a simulation against a reference pose, judged by the paper's limits."""
-    from dextag.assets.objects import get_object
-
     pos_err = np.linalg.norm(sim_pos - ref_pos, axis=1)
     rot_err = rotation_error_deg(sim_quat, ref_quat, get_object(object_name).symmetry_axis)
     within = (pos_err <= OBJECT_POS_LIMIT) & (rot_err <= OBJECT_ROT_LIMIT_DEG)

@@ -36,6 +36,7 @@ from dextag.constants import (
     TACTILE_PIXELS,
     TACTILE_ROWS,
 )
+from dextag.glove.layout import load_layout
 
 MAP_SHAPE = (TACTILE_ROWS, TACTILE_COLS)
 
@@ -139,8 +140,6 @@ _GATE_INDEX: dict[tuple, tuple[Any, Tensor]] = {}
 
 def _fingertip_pixel_sets(layout: Any) -> list[np.ndarray]:
     if layout is None:
-        from dextag.data.layout import load_layout  # lazy: data is a sibling package
-
         layout = load_layout()
     sets = getattr(layout, "fingertip_pixels", layout)
     if not isinstance(sets, Sequence) or len(sets) != N_FINGERS:

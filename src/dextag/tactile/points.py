@@ -30,6 +30,8 @@ import numpy as np
 from dextag.assets import wuji_constants as W
 from dextag.constants import TACTILE_COLS
 from dextag.errors import DextagError
+from dextag.glove.layout import load_layout
+from dextag.utils.atomic import atomic_path
 
 DEFAULT_TABLE = Path(__file__).with_name("points_default.csv")
 _LINK_OF_PHALANX = {"proximal": 2, "middle": 3, "distal": 4}
@@ -167,8 +169,6 @@ def _patch_points(patch, mask: np.ndarray, regions: np.ndarray, cfg: PointsConfi
 def tactile_points(layout=None, cfg: PointsConfig = PointsConfig()) -> TactilePoints:
     """Sample points for `layout` (a `GloveLayout`; default: the packaged glove layout)."""
     if layout is None:
-        from dextag.data.layout import load_layout
-
         layout = load_layout()
     names = np.array(layout.region_names, dtype=object)
     region_of = np.where(layout.region_map >= 0, names[np.maximum(layout.region_map, 0)], None)
@@ -199,8 +199,6 @@ _COLUMNS = ("body", "region", "pixel", "x", "y", "z", "nx", "ny", "nz")
 
 def write_points_table(points: TactilePoints, path) -> None:
     """CSV with one row per point: body, region, pixel, x y z (m, body frame), nx ny nz (atomic)."""
-    from dextag.utils.atomic import atomic_path
-
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(_COLUMNS)

@@ -1,11 +1,15 @@
-"""Picture of the tactile sample points (palmar view of the flat hand) beside the glove map, coloured by pixel."""
+"""Pictures of the tactile sample points, coloured by pixel: on the posed scene (`points_overlay`), and on the flat
+hand (palmar view) beside the glove map (`plot_points`)."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 
+from dextag.assets.wuji_hand import build_hand
 from dextag.constants import TACTILE_COLS, TACTILE_ROWS
+from dextag.tactile.points import tactile_points
+from dextag.utils.atomic import atomic_path
 
 
 def pixel_colors(pixel: np.ndarray) -> np.ndarray:
@@ -18,11 +22,25 @@ def pixel_colors(pixel: np.ndarray) -> np.ndarray:
     return mcolors.hsv_to_rgb(np.stack([hue, np.full_like(hue, 0.85, dtype=float), value], axis=-1))
 
 
+def tactile_points_world(model: mujoco.MjModel, data: mujoco.MjData, points) -> np.ndarray:
+    """(P,3) m world positions of `TactilePoints` on the hand as posed in `data` (after `mj_kinematics`)."""
+    out = np.empty_like(points.pos)
+    for name in points.body_names:
+        sel = points.body == name
+        b = model.body(name).id
+        out[sel] = data.xpos[b] + points.pos[sel] @ data.xmat[b].reshape(3, 3).T
+    return out
+
+
+def points_overlay(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """The packaged tactile points on the posed scene, coloured by pixel: world positions (P,3) m, rgba (P,4)
+    (`assets.render.render_scene(overlay=...)`, `dextag scene show --points`)."""
+    pts = tactile_points()
+    return tactile_points_world(model, data, pts), np.concatenate([pixel_colors(pts.pixel), np.ones((len(pts), 1))], 1)
+
+
 def points_in_palm_frame(points, qpos: np.ndarray | None = None) -> np.ndarray:
     """(P,3) m: the points moved by the hand's FK at `qpos (20,)` (default: all zeros), palm frame."""
-    from dextag.assets.render import tactile_points_world
-    from dextag.assets.wuji_hand import build_hand
-
     model = build_hand().compile()
     data = mujoco.MjData(model)
     data.qpos[:] = 0.0 if qpos is None else qpos
@@ -36,8 +54,6 @@ def plot_points(points, layout, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from dextag.utils.atomic import atomic_path
 
     world = points_in_palm_frame(points)
     colors = pixel_colors(points.pixel)

@@ -11,8 +11,15 @@ import numpy as np
 import tyro
 
 from dextag.assets.objects import get_object
+from dextag.data.demo import PHASES
+from dextag.data.store import open_dataset, write_dataset
+from dextag.errors import DextagError
+from dextag.paths.segments import ObjectTrajectory
+from dextag.paths.writing import PenWritingConfig
 from dextag.traj.hammer import HammerSwingConfig, plan_hammer_swings
-from dextag.traj.pen import PenWritingConfig, plan_pen_writing, tip_positions
+from dextag.traj.io import hammer_geometry, pen_geometry, to_demo
+from dextag.traj.pen import placed_like, plan_pen_writing, tip_positions
+from dextag.traj.plot import plot_trajectory
 
 
 @dataclass
@@ -41,10 +48,6 @@ class HammerArgs:
 
 
 def main(argv: list[str]) -> int:
-    from dextag.data.store import write_dataset
-    from dextag.traj.io import hammer_geometry, pen_geometry, to_demo
-    from dextag.traj.plot import plot_trajectory
-
     args = tyro.cli(Union[Annotated[PenArgs, tyro.conf.subcommand("pen")],
                           Annotated[HammerArgs, tyro.conf.subcommand("hammer")]], args=argv)
     if isinstance(args, PenArgs):
@@ -64,10 +67,6 @@ def main(argv: list[str]) -> int:
 
 
 def _placed_like(args: PenArgs, geom):
-    from dextag.data.store import open_dataset
-    from dextag.errors import DextagError
-    from dextag.traj.pen import placed_like
-
     demos = open_dataset(args.like)
     if not len(demos):
         raise DextagError(f"{args.like}: --like: expected a dataset with demos, found none")
@@ -80,9 +79,6 @@ def _placed_like(args: PenArgs, geom):
         f"{k}={v}" for k, v in dataclasses.asdict(plan).items() if v != getattr(args.plan, k)))
     prefix = None
     if args.like_until != "plan":
-        from dextag.data.demo import PHASES
-        from dextag.traj.path import ObjectTrajectory
-
         frames = np.flatnonzero(d.phase == PHASES.index(args.like_until))
         if not len(frames):
             raise DextagError(f"{args.like}:{demo_id}: --like-until: expected a {args.like_until} phase, found none")

@@ -14,7 +14,7 @@ import numpy as np
 
 from dextag.constants import DEMO_FPS
 from dextag.errors import DextagError
-from dextag.traj.path import ObjectTrajectory, Segment, axis_angle_quat, quat_mul_np, rotate_np, sample_segments
+from dextag.paths.segments import ObjectTrajectory, Segment, axis_angle_quat, quat_mul_np, rotate_np, sample_segments
 
 
 @dataclass(frozen=True)

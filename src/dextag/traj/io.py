@@ -19,10 +19,10 @@ import json
 
 import numpy as np
 
-from dextag.assets.objects import ObjectSpec
+from dextag.assets.objects import ObjectSpec, get_object
 from dextag.data.demo import PHASES, Demo
+from dextag.paths.segments import ObjectTrajectory
 from dextag.traj.hammer import HammerGeometry
-from dextag.traj.path import ObjectTrajectory
 from dextag.traj.pen import PenGeometry
 
 SOURCE = "rule_based"
@@ -43,8 +43,6 @@ def pen_geometry(spec: ObjectSpec) -> PenGeometry:
 
 def pen_tip_local(object_name: str) -> np.ndarray:
     """(3,) m, object frame: the writing tip of the catalogue pen `object_name` (`pen_geometry`)."""
-    from dextag.assets.objects import get_object
-
     geom = pen_geometry(get_object(object_name))
     return np.asarray(geom.pen_axis, np.float64) * geom.tip_offset
 

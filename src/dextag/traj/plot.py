@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from dextag.data.plots import _pyplot, _save
-from dextag.traj.path import ObjectTrajectory
+from dextag.paths.segments import ObjectTrajectory
 
 
 def plot_trajectory(traj: ObjectTrajectory, path: str | Path, point: np.ndarray | None = None,

@@ -28,8 +28,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from dextag.data import safe_pickle
 from dextag.errors import DextagError
-from dextag.geometry import quat_apply, quat_mul, quat_normalize
+from dextag.geometry import mat_to_quat, quat_apply, quat_mul, quat_normalize
 
 # MANO joint order: 0 wrist, 1-3 index, 4-6 middle, 7-9 little, 10-12 ring, 13-15 thumb.
 MANO_PARENTS = (-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14)
@@ -60,8 +61,6 @@ def load_mano_skeleton(path: str | os.PathLike, betas: np.ndarray) -> HandSkelet
         except Exception as err:
             raise DextagError(f"{path}: expected a MANO .npz, found an unreadable file ({type(err).__name__})") from None
     else:
-        from dextag.data import safe_pickle
-
         model = safe_pickle.load(path)
         if not isinstance(model, dict):
             raise DextagError(f"{path}: expected a dict of MANO arrays, found {type(model).__name__}")
@@ -109,3 +108,14 @@ def forward_kinematics(pose_quat: torch.Tensor, tsl: torch.Tensor, skeleton: Han
     distal = list(MANO_DISTAL_JOINTS)
     tips = joints[:, distal] + quat_apply(rots[:, distal], offsets.expand(len(tsl), 5, 3))
     return joints, rots, tips
+
+
+def palm_frame(joints: torch.Tensor) -> torch.Tensor:
+    """Palm frame (T,4) wxyz from MANO joints (T,16,3): +z wrist->middle MCP, +y little->index MCP, x = y×z."""
+    z = joints[:, 4] - joints[:, 0]
+    z = z / z.norm(dim=-1, keepdim=True)
+    y = joints[:, 1] - joints[:, 7]
+    y = y - (y * z).sum(-1, keepdim=True) * z
+    y = y / y.norm(dim=-1, keepdim=True)
+    x = torch.cross(y, z, dim=-1)
+    return mat_to_quat(torch.stack([x, y, z], dim=-1))

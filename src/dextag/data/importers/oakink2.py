@@ -1,7 +1,7 @@
 """OakInk2 importer: preview annotation pickles + program_info + object meshes -> `Demo`s (no tactile).
 
 `dextag data import --format oakink2 --root OAKINK2 --out FILE.h5 [--categories cup,spoon,stick]
-[--mano-model MANO_RIGHT.npz]` (routed here by `dextag.data.cli_import` as `import_main(argv)`).
+[--mano-model MANO_RIGHT.npz]` (routed here by `dextag.data.cli` as `import_main(argv)`).
 
 What it reads (format: shared/reference/baselines.md §2): `anno_preview/<seq>.pkl` through the
 restricted unpickler `dextag.data.safe_pickle` (numpy/builtins/torch tensors only; anything else is
@@ -43,10 +43,15 @@ from typing import Literal
 import numpy as np
 import torch
 
+from dextag.assets.objects import load_mesh_object
 from dextag.constants import DEMO_FPS
+from dextag.data import safe_pickle
 from dextag.data.demo import Demo
+from dextag.data.importers.mano import (MANO_DISTAL_JOINTS, forward_kinematics, global_rotations, load_mano_skeleton,
+                                       palm_frame)
+from dextag.data.store import write_dataset
 from dextag.errors import DextagError
-from dextag.geometry import mat_to_quat, quat_conj, quat_mul, quat_slerp, quat_to_mat
+from dextag.geometry import inverse_transform_points, mat_to_quat, quat_conj, quat_mul, quat_slerp, quat_to_mat
 
 OAKINK2_FPS = 120.0
 Y_UP_TO_Z_UP = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # Rz(-90°) @ Rx(+90°)
@@ -179,8 +184,6 @@ def list_primitives(root: Path, categories: tuple[str, ...]) -> list[Primitive]:
 
 def read_annotation(path: Path) -> dict:
     """One `anno_preview` pickle, restricted-unpickled, with the keys the importer needs checked."""
-    from dextag.data import safe_pickle
-
     anno = safe_pickle.load(path)
     if not isinstance(anno, dict):
         raise DextagError(f"{path}: expected an annotation dict, found {type(anno).__name__}")
@@ -202,17 +205,6 @@ def _array(value, shape: tuple[int, ...], where: str) -> np.ndarray:
 
 
 # --- maths ------------------------------------------------------------------------------------------------
-
-def palm_frame(joints: torch.Tensor) -> torch.Tensor:
-    """Palm frame (T,4) wxyz from MANO joints (T,16,3): +z wrist->middle MCP, +y little->index MCP, x = y×z."""
-    z = joints[:, 4] - joints[:, 0]
-    z = z / z.norm(dim=-1, keepdim=True)
-    y = joints[:, 1] - joints[:, 7]
-    y = y - (y * z).sum(-1, keepdim=True) * z
-    y = y / y.norm(dim=-1, keepdim=True)
-    x = torch.cross(y, z, dim=-1)
-    return mat_to_quat(torch.stack([x, y, z], dim=-1))
-
 
 def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
     """Linear interpolation of `values (F, …)` sampled at increasing `t_src (F,)` onto `t_dst (T,)`."""
@@ -248,8 +240,6 @@ def _gaps(present: np.ndarray) -> list[int]:
 
 def _hand_keypoints(anno: dict, fids: list[int], skeleton, where: str):
     """(F,16,3) joints, (F,16,4) local pose quats, (F,5,3) tips, all in the file's y-up world."""
-    from dextag.data.importers.mano import forward_kinematics
-
     pose = np.stack([_array(anno["raw_mano"][f]["rh__pose_coeffs"], (16, 4), f"{where}:raw_mano/{f}/rh__pose_coeffs")
                      for f in fids])
     if skeleton is not None:
@@ -265,8 +255,6 @@ def _hand_keypoints(anno: dict, fids: list[int], skeleton, where: str):
 def primitive_to_demo(anno: dict, prim: Primitive, cfg: OakInk2Config, mesh_vertices: np.ndarray,
                       surface_points: np.ndarray, skeleton, where: str, object_name: str) -> Demo:
     """Cut, convert and resample one primitive. Raises `DextagError` with a reason if it cannot be used."""
-    from dextag.data.importers.mano import MANO_DISTAL_JOINTS, global_rotations
-
     seq_fids = [int(f) for f in anno["mocap_frame_id_list"]]
     fids = [f for f in seq_fids if prim.begin <= f <= prim.end]
     transf = anno["obj_transf"].get(prim.obj_id)
@@ -334,8 +322,6 @@ def primitive_to_demo(anno: dict, prim: Primitive, cfg: OakInk2Config, mesh_vert
 
 def _surface_distance(tips: np.ndarray, obj_pos: np.ndarray, obj_quat: np.ndarray, surface: np.ndarray) -> np.ndarray:
     """(T,5) m: each world fingertip (T,5,3) to the nearest object surface sample (S,3 object frame)."""
-    from dextag.geometry import inverse_transform_points
-
     local = inverse_transform_points(torch.as_tensor(obj_pos), torch.as_tensor(obj_quat), torch.as_tensor(tips))
     return torch.cdist(local, torch.as_tensor(surface)[None].expand(len(tips), -1, -1)).amin(-1).numpy()
 
@@ -387,8 +373,6 @@ def import_oakink2(cfg: OakInk2Config, progress: bool = True) -> ImportReport:
         anno = anno_cache[1]
         skeleton = None
         if cfg.mano_model is not None:
-            from dextag.data.importers.mano import load_mano_skeleton
-
             f0 = next(f for f in anno["mocap_frame_id_list"] if prim.begin <= f <= prim.end)
             betas = _array(anno["raw_mano"][f0]["rh__betas"], (10,), f"{where}:raw_mano/{f0}/rh__betas")
             key = (prim.seq, tuple(betas))
@@ -424,8 +408,6 @@ def import_oakink2(cfg: OakInk2Config, progress: bool = True) -> ImportReport:
 
 def _mesh_entry(path: Path, scale: float, prim: Primitive) -> dict:
     """Catalogue entry for a mesh object; the mesh goes through dextag's mesh pipeline (hulls + SDF, cached)."""
-    from dextag.assets.objects import load_mesh_object
-
     if scale != 1.0:
         raise DextagError(f"{path}: --objects mesh expects mesh files in metres (the mesh pipeline reads the file "
                           f"as is), found --mesh-scale {scale:g}; rescale the files or use --objects builtin")
@@ -444,17 +426,13 @@ def import_main(argv: list[str]) -> int:
     """`dextag data import --format oakink2 …` (argv without `--format oakink2`)."""
     import tyro
 
-    from dextag.data.store import write_dataset
-
     @dataclass
     class Args(OakInk2Config):
         out: Path = Path("oakink2.h5")
         """Output HDF5 dataset (written atomically)."""
 
     args = tyro.cli(Args, args=argv, prog="dextag data import --format oakink2")
-    if isinstance(args.categories, str):
-        args.categories = tuple(args.categories.split(","))
-    args.categories = tuple(c for item in args.categories for c in str(item).split(",") if c)
+    args.categories = tuple(c for item in args.categories for c in item.split(",") if c)  # cup,spoon or cup spoon
     report = import_oakink2(args)
     write_dataset(args.out, report.demos, catalogue=report.catalogue)
     for line in report.skipped:

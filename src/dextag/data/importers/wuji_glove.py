@@ -21,10 +21,10 @@ from dextag import geometry
 from dextag.constants import DEMO_FPS
 from dextag.data.calibrate import correct
 from dextag.data.demo import PHASES, Demo
-from dextag.data.layout import GloveLayout, load_layout
 from dextag.data.recording import Streams, check_streams, read_recording
 from dextag.data.timesync import Bracket, bracket, common_clock, filled, interp_linear, interp_nearest, interp_slerp, runs, sort_unique
 from dextag.errors import DextagError
+from dextag.glove.layout import GloveLayout, load_layout
 
 CONTROLLER_TO_WRIST_POS = (0.06, 0.0, 0.02)  # m, wrist in the controller frame: placeholder mount calibration
 CONTROLLER_TO_WRIST_QUAT = (1.0, 0.0, 0.0, 0.0)  # wxyz

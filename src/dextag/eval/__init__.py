@@ -1,0 +1,1 @@
+"""Evaluation: completion metric, experiment runners (ablation, splits, scaling), tables, plots, videos."""

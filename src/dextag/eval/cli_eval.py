@@ -1,0 +1,32 @@
+"""`dextag eval RUN`: Trajectory Completion per reference (mean ± std), Obj/Hand rewards, JSON + CSV, videos."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import torch
+import tyro
+
+from dextag.eval.teacher import evaluate_run
+
+
+@dataclass
+class EvalArgs:
+    """Deterministic rollouts of every reference of a split from frame 0 (writes RUN/eval/<split>.json|csv)."""
+
+    run: tyro.conf.Positional[str]
+    split: str = "train"  # train | eval | all
+    video: int = 0  # videos of the first N references (scene | reference map | simulated map)
+    floor: bool = True  # also roll out the open-loop replay of the same references
+    threads: int | None = 1  # torch intra-op threads
+
+
+def main(argv: list[str]) -> int:
+    args = tyro.cli(EvalArgs, args=argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    out = evaluate_run(args.run, args.split, args.video, args.floor)
+    print(json.dumps({"split": out["split"], "references": out["references"], **out["summary"],
+                      "replay_floor": out.get("replay_floor", {}).get("summary")}))
+    return 0
