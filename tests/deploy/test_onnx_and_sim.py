@@ -167,9 +167,13 @@ def test_deploy_cli_tip_feedback_on_a_writing_target(tmp_path, capsys, exported)
     _, path = exported
     traj = _short_writing_target(tmp_path)
     out_json = tmp_path / "fb.json"
-    assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1", "--tip-feedback", "3",
-                 "--tip-feedback-p", "0.5", "--out", str(out_json)]) == 0
-    assert "  writing: " in capsys.readouterr().out
+    assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1",
+                 "--writing.tip-feedback.gain", "2", "--writing.noslip", "5", "--out", str(out_json)]) == 0
+    text = capsys.readouterr().out
+    assert "  writing: " in text and "gain=2.0, proportional=1.0" in text and "noslip=5" in text  # flags over the aids
+    assert json.loads(out_json.read_text())["attempts"][0]["writing"]["pen_down_frames"] > 0
+    assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1", "--paper"]) == 0
+    assert "writing aids: off (--paper)" in capsys.readouterr().out
     assert json.loads(out_json.read_text())["attempts"][0]["writing"]["pen_down_frames"] > 0
 
 

@@ -9,7 +9,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from toy_student_env import ToyStudentEnv, teacher  # noqa: E402
 
 from dextag.errors import DextagError
-from dextag.eval.cli_distill import Args, _overrides
+from dextag.eval import cli_distill
 from dextag.rl.dagger import Distiller, action_loss_weights, distill, load_student
 from dextag.rl.distill_config import DistillConfig, budget_config, config_from_dict
 from dextag.rl.student_models import PointNetEncoder, RunningNorm, StudentModelConfig, StudentPolicy
@@ -150,24 +150,26 @@ def test_learning_rate_decays_linearly_and_bad_sizes_are_rejected():
 
     with pytest.raises(DextagError, match=r"camera.n_points: expected >= 1, found 0"):
         DistillConfig(camera=dataclasses.replace(WristCameraConfig(), n_points=0)).check()
-    with pytest.raises(DextagError, match="augment_scale: expected >= 0"):
-        DistillConfig(augment_scale=-1.0).check()
+    with pytest.raises(DextagError, match="batch_size: expected >= 1"):
+        DistillConfig(batch_size=0).check()
     with pytest.raises(DextagError, match="learning_rate_final: expected > 0"):
         DistillConfig(learning_rate_final=0.0).check()
 
 
-def test_distill_cli_size_options_reach_the_config():
-    out = _overrides(Args(teacher="t", n_points=64, point_latent=48, batch_size=128, learning_rate_final=1e-4,
-                          joint_loss_scales=(0.1, 0.2), frame0_fraction=0.5, augment_scale=1.0))
-    assert out == {"batch_size": 128, "learning_rate_final": 1e-4, "joint_loss_scales": (0.1, 0.2),
-                   "frame0_fraction": 0.5, "augment_scale": 1.0, "camera": {"n_points": 64},
-                   "model": {"point_latent": 48}}
-    assert _overrides(Args(teacher="t")) == {}
-    # merged into the preset: the cpu preset's 48x36 camera and PointNet widths stay, the given fields change
-    cfg = budget_config("cpu", **out)
+def test_distill_cli_flags_reach_the_config_over_the_preset(monkeypatch, tmp_path):
+    """Every DistillConfig field is a `dextag distill` flag, applied on top of the `--budget` preset."""
+    seen = {}
+    monkeypatch.setattr(cli_distill, "distill", lambda cfg, out, progress: seen.setdefault("cfg", cfg) and out)
+    (tmp_path / "config.json").write_text("{}")
+    assert cli_distill.main([str(tmp_path), "--budget", "cpu", "--camera.n-points", "64", "--model.point-latent",
+                             "48", "--batch-size", "128", "--joint-loss-scales", "0.1", "0.2", "--out",
+                             str(tmp_path / "s"), "--quiet"]) == 0
+    cfg = seen["cfg"]
+    # the cpu preset's 48x36 camera and PointNet widths stay, the given fields change
     assert (cfg.camera.n_points, cfg.camera.width, cfg.camera.height) == (64, 48, 36)
     assert (cfg.model.point_hidden, cfg.model.point_latent, cfg.model.delta_on_last_action) == ((32, 64), 48, True)
     assert (cfg.batch_size, cfg.learning_rate, cfg.updates_per_iter) == (128, 1e-3, 120)
+    assert cfg.joint_loss_scales == (0.1, 0.2) and cfg.teacher == str(tmp_path)
     assert budget_config("gpu").camera.n_points == 256  # the gpu preset keeps the full-size student
 
 

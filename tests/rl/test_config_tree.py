@@ -84,3 +84,15 @@ def test_adding_a_knob_is_one_field():
     from dextag.envs.rewards import RewardWeights
 
     assert {make_config(t, p).env.rewards.tactile_prox for t in TASKS for p in PRESETS} == {RewardWeights.tactile_prox}
+
+
+def test_every_committed_run_config_loads():
+    """The run configs under results/ (teacher and student, older formats included) load into today's trees."""
+    from dextag.rl.distill_config import load_distill_config
+
+    train = sorted(RESULTS.rglob("config.json"))
+    assert len(train) > 10
+    for path in train:
+        load_config(path)
+    for path in RESULTS.rglob("distill_config.json"):
+        load_distill_config(path.parent)

@@ -3,7 +3,7 @@ object trajectory; in sim, print the Pickup / Grasp pose / Place stage table (be
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -26,6 +26,17 @@ from dextag.utils.atomic import write_text_atomic
 
 
 @dataclass
+class WritingAids:
+    """What a writing target gets on top of the student (not in the paper). Measured with the HELLO student,
+    3 attempts (results/pen_letters/hello_feedback): the whole word in 3/3 attempts with both, 1/3 with the tip
+    feedback alone, 0/3 with neither; the tip 4.3-4.4 mm from the letters with both, 38-40 mm without."""
+
+    # PI feedback from the pen tip to the commanded path (`deploy.tip_feedback`; needs the object pose)
+    tip_feedback: TipFeedbackConfig = field(default_factory=lambda: TipFeedbackConfig(gain=3.0, proportional=1.0))
+    noslip: int = 10  # MuJoCo noslip iterations in the sim grasp (the pen crept 10 mm / 24 deg in 14 s without)
+
+
+@dataclass
 class Args:
     policy: Path  # ONNX model with its .json manifest (`dextag export`)
     traj: Path  # target trajectory, Demo HDF5 (`dextag traj`, or a dataset)
@@ -34,21 +45,17 @@ class Args:
     attempts: int = 3  # sim: best-of-N protocol
     latency_steps: int = 0  # sim: command latency in control periods
     joint_noise: float = 0.0  # sim: joint reading noise, rad
-    noslip: int = 0  # sim: MuJoCo noslip iterations (no contact creep in the grasp); 0: the training physics
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sim: object placement offset dx m, dy m, dyaw rad
     video: Path | None = None  # sim: MP4 of the first attempt
-    start_from: Path | None = None  # sim: retargeted references; start the robot where the closest-oriented one
-    # started relative to the object (`deploy.start`), as in the student's training; default: the `home` keyframe
-    start_id: str | None = None  # sim, with --start-from: that reference's start instead of the closest-oriented
+    start_from: Path | None = None  # sim: retargeted references; start where the closest-oriented one started
+    # relative to the object (`deploy.start`), as in the student's training; default: the `home` keyframe
     dry_run: bool = False  # xarm: never import the SDKs or move anything; log commands
     xarm_ip: str = "192.168.1.185"
     velocity_scale: float = 0.3  # xarm: fraction of the joint velocity limits the clamp allows
     out: Path | None = None  # JSON with the stage table and per-attempt results
     writing_png: Path | None = None  # sim, writing target: planned vs written tip path of every attempt
-    tip_feedback: float = 0.0  # writing target: integral gain (1/s) shifting the commanded path so the pen tip
-    # lands on the letters (`deploy.tip_feedback`; needs the object pose; 0: off, the paper's student alone)
-    tip_feedback_p: float = 0.0  # with --tip-feedback: proportional term (m of shift per m of tip error)
-    tip_feedback_max: float = 0.05  # m, the largest shift
+    writing: WritingAids = field(default_factory=WritingAids)  # sim, writing targets only (not the paper's)
+    paper: bool = False  # the paper's student alone: no writing aids on a writing target
     seed: int = 0
 
 
@@ -70,13 +77,15 @@ def main(argv: list[str]) -> int:
         start = None
         if args.start_from is not None:
             start, start_id = demo_relative_start(sim_scene(target.object), target.pos[0], target.quat[0],
-                                                  args.start_from, args.start_id)
+                                                  args.start_from)
             print(f"start: the palm placed relative to the object as in {args.start_from}:{start_id} (frame 0)")
+        aids = args.writing if target.is_writing and not args.paper else WritingAids(TipFeedbackConfig(), 0)
+        if target.is_writing:
+            print(f"writing aids: {'off (--paper)' if args.paper else aids}")
         cfg = SimSessionConfig(attempts=args.attempts, video=args.video, seed=args.seed, start_qpos=start,
-                               tip_feedback=TipFeedbackConfig(args.tip_feedback, args.tip_feedback_p,
-                                                              args.tip_feedback_max),
+                               tip_feedback=aids.tip_feedback,
                                robot=SimRobotConfig(latency_steps=args.latency_steps, joint_noise_std=args.joint_noise,
-                                                    noslip_iterations=args.noslip,
+                                                    noslip_iterations=aids.noslip,
                                                     placement_offset=args.offset, seed=args.seed))
         results, table = run_sim(policy, target, cfg)
         for i, r in enumerate(results):

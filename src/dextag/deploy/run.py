@@ -38,6 +38,11 @@ class Target:
     pen_down: np.ndarray | None = None  # (T,) bool: a writing target's tip is on the table (`dextag traj pen`)
     functional: np.ndarray | None = None  # (T,) bool: the functional-phase frames
 
+    @property
+    def is_writing(self) -> bool:
+        """A writing target: pen-down frames and a functional phase (`dextag traj pen`)."""
+        return self.pen_down is not None and self.functional is not None and bool(self.functional.any())
+
 
 def load_target(path: Path, demo_id: str | None = None) -> Target:
     ds = open_dataset(path)
@@ -161,7 +166,7 @@ def tip_feedback(target: Target, cfg: TipFeedbackConfig) -> TipFeedback | None:
     """The tip feedback of a writing target (None when off or not a writing target)."""
     if cfg.gain <= 0:
         return None
-    if target.pen_down is None or target.functional is None or not target.functional.any():
+    if not target.is_writing:
         raise DextagError(f"{target.demo_id}:tip_feedback: expected a writing target (pen_down and a functional "
                           "phase, `dextag traj pen`), found none")
     return TipFeedback(cfg, target.pos, target.quat, target.functional, pen_tip_local(target.object))

@@ -13,7 +13,6 @@ optimiser, iteration, env steps; `resume=True` continues from the last one. The 
 from __future__ import annotations
 
 import copy
-import dataclasses
 import json
 import math
 import time
@@ -172,9 +171,8 @@ def distill(cfg: DistillConfig, run: Path, resume: bool = False, progress: bool 
         write_text_atomic(run / DISTILL_CONFIG_FILE, json.dumps(config_to_dict(cfg), indent=2) + "\n")
     if env is None or teacher is None:
         teacher_cfg = load_teacher_config(Path(cfg.teacher) / CONFIG_FILE)
-        # the rollouts' start-frame and augmentation settings: the teacher's unless this config sets them
-        rollout = {k: getattr(cfg, k) for k in ("frame0_fraction", "augment_scale") if getattr(cfg, k) is not None}
-        env = env or make_student_env(dataclasses.replace(teacher_cfg, **rollout), cfg.num_envs, "train",
+        # the rollouts start and are augmented as the teacher's training episodes were
+        env = env or make_student_env(teacher_cfg, cfg.num_envs, "train",
                                       split_ids(cfg.split, "train"), cfg.seed, cfg.camera)
         if teacher is None:
             teacher = load_teacher(Path(cfg.teacher), env)

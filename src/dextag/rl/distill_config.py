@@ -10,11 +10,15 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
+
+import tyro
 
 from dextag.errors import DextagError
 from dextag.rl.run_dir import DISTILL_CONFIG_FILE
 from dextag.rl.student_models import StudentModelConfig
 from dextag.sensors.camera import WristCameraConfig
+from dextag.utils.dataclass_io import from_dict
 
 # name -> (iterations, num_envs, steps_per_iter): `--budget`. cpu: sized for <= 1 h on the shared 2-core box
 # (40 iterations: 27 min with 3-4 jobs sharing it, 2026-12-17).
@@ -35,7 +39,9 @@ PRESET_FIT = {
 
 @dataclass
 class DistillConfig:
-    teacher: str = ""  # teacher run directory (`dextag train`)
+    """One DAgger run (`dextag distill`: every field is a flag; `--budget` picks the preset it starts from)."""
+
+    teacher: Annotated[str, tyro.conf.Suppress] = ""  # teacher run directory: `dextag distill`'s positional argument
     seed: int = 0
     iterations: int = 20
     num_envs: int = 32
@@ -49,10 +55,6 @@ class DistillConfig:
     learning_rate_final: float | None = None  # linear decay to this by the last iteration (None: constant)
     buffer_size: int = 50_000  # aggregated (obs, teacher action) pairs kept (FIFO)
     split: str | None = None  # split JSON (train ids); None: every reference
-    # share of rollout episodes started at frame 0 (None: the teacher's RSI setting). Eval and deployment start
-    # at frame 0, so the approach from the first frame is where the student must be good.
-    frame0_fraction: float | None = None
-    augment_scale: float | None = None  # SE(2) + scale augmentation of the rollouts (None: the teacher's)
     # the fit loss weighs each joint's error in radians by 1 / scale^2 (None: plain MSE on the normalised
     # actions). Normalised over the ctrlrange, an xArm joint (+-6.28 rad) counts 40x less than a finger joint
     # (+-1 rad) for the same error in radians, yet moves the hand ~5x more per radian (0.5 m vs 0.1 m lever).
@@ -85,10 +87,6 @@ class DistillConfig:
         for name, v in sizes.items():
             if v < 1:
                 raise DextagError(f"distill:{name}: expected >= 1, found {v}")
-        if self.frame0_fraction is not None and not 0.0 <= self.frame0_fraction <= 1.0:
-            raise DextagError(f"distill:frame0_fraction: expected a share in [0, 1], found {self.frame0_fraction}")
-        if self.augment_scale is not None and self.augment_scale < 0:
-            raise DextagError(f"distill:augment_scale: expected >= 0, found {self.augment_scale}")
         if self.joint_loss_scales is not None and not all(v > 0 for v in self.joint_loss_scales):
             raise DextagError(f"distill:joint_loss_scales: expected two scales > 0 (arm, hand), found {self.joint_loss_scales}")
         for name in ("learning_rate", "learning_rate_final"):
@@ -118,21 +116,23 @@ def config_to_dict(cfg: DistillConfig) -> dict:
     return dataclasses.asdict(cfg)
 
 
-def config_from_dict(d: dict) -> DistillConfig:
-    d = dict(d)
-    cam = d.pop("camera", {})
-    cam = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
-    model = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("model", {}).items()}
-    model.setdefault("delta_on_last_action", False)  # runs saved before the option predict the action itself
-    d.setdefault("joint_loss_scales", None)  # ... and fit the plain MSE
-    if d["joint_loss_scales"] is not None:
-        d["joint_loss_scales"] = tuple(d["joint_loss_scales"])
-    return DistillConfig(**d, camera=WristCameraConfig(**cam), model=StudentModelConfig(**model))
+# fields of older distill configs: removed options (measured not to help: 80.9 vs 86.5 % with half the rollouts
+# from frame 0; 63.8 vs 86.5 % with augmented rollouts, results/distill_pen_cpu) and the defaults they had then
+_REMOVED = ("frame0_fraction", "augment_scale")
+_OLD_DEFAULTS = {"joint_loss_scales": None, "model": {"delta_on_last_action": False}}
+
+
+def config_from_dict(d: dict, where: str = "distill config") -> DistillConfig:
+    d = {k: v for k, v in d.items() if k not in _REMOVED}
+    d.setdefault("joint_loss_scales", _OLD_DEFAULTS["joint_loss_scales"])  # runs saved before the weighted fit
+    d["model"] = {**_OLD_DEFAULTS["model"], **d.get("model", {})}  # ... and before the delta head
+    return from_dict(DistillConfig, d, where)
 
 
 def load_distill_config(run: Path) -> DistillConfig:
     path = Path(run) / DISTILL_CONFIG_FILE
     try:
-        return config_from_dict(json.loads(path.read_text()))
-    except (OSError, json.JSONDecodeError, TypeError) as err:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
         raise DextagError(f"{path}: expected a config written by `dextag distill`, found {err}") from None
+    return config_from_dict(data, str(path))

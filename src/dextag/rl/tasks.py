@@ -1,9 +1,10 @@
 """The task registry: named factories of `TrainConfig`, the presets that set a run's recipe, and the
 ManipTrans-style baseline as a declared set of changes to a task.
 
-- **Tasks** (`TASKS`): one per object (`pen`, `hammer`, `cup`, `spoon`, `stick`: the whole demo) and the
+- **Tasks** (`TASKS`): one per object (`pen`, `hammer`, `cup`, `spoon`, `stick`: the whole demo), the
   short-horizon `<object>-pickup` tasks, which keep each reference's approach + pickup (grasp and lift)
-  frames, cut with the phase labels the references carry (`TrackingEnvConfig.phases`).
+  frames, cut with the phase labels the references carry (`TrackingEnvConfig.phases`), and `pen-writing`
+  (the whole pen demo judged at its tip while it writes).
 - **Presets** (`PRESETS`): `cpu` (the default of `dextag train`) is the recipe measured to learn on a CPU
   budget; `paper` is the paper's settings at its budget; `smoke` checks the wiring in seconds.
 - **Baselines** (`BASELINES`): `maniptrans` changes exactly the fields in `MANIPTRANS_FIELDS`; everything
@@ -36,9 +37,20 @@ def object_task(name: str) -> TrainConfig:
     return TrainConfig(task=name, env=dataclasses.replace(train_env_config(), object=obj, phases=phases))
 
 
+def pen_writing() -> TrainConfig:
+    """The whole pen demo judged at the pen's tip while it writes: the tool-point reward (weight 4) and a
+    training-only limit of 3 cm on the tip while writing (evaluation keeps the paper's limits). Measured on word
+    variants of one demo (results/pen_letters): 59.9 / 84.2 % on train / held-out words and the tip 17.4 mm from
+    the letters, vs 37.9 / 37.7 % and 22.9 mm with the reward alone and 35.8 / 43.5 %, 37.3 mm with neither."""
+    cfg = object_task("pen")
+    env = dataclasses.replace(cfg.env, rewards=dataclasses.replace(cfg.env.rewards, tool_point=4.0),
+                              terminations=dataclasses.replace(cfg.env.terminations, tool_point_functional=0.03))
+    return dataclasses.replace(cfg, task="pen-writing", env=env)
+
+
 TASKS: dict[str, Callable[[], TrainConfig]] = {
-    name: (lambda name=name: object_task(name))
-    for name in OBJECTS + tuple(o + PICKUP_SUFFIX for o in PICKUP_OBJECTS)
+    **{name: (lambda name=name: object_task(name)) for name in OBJECTS + tuple(o + PICKUP_SUFFIX for o in PICKUP_OBJECTS)},
+    "pen-writing": pen_writing,
 }
 
 
