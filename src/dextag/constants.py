@@ -41,6 +41,8 @@ OBJECT_ROT_LIMIT_DEG = 43.7  # degrees; rotation about a symmetric object's axis
 TABLE_FORCE_SCHEDULE = ((0, 500.0), (10_000, 100.0), (20_000, 50.0))  # (training step, N), linear, then flat
 MAX_LINEAR_SPEED = 100.0  # m/s, wrist / object
 MAX_ANGULAR_SPEED = 200.0  # rad/s, wrist / object, and mean |hand joint velocity|
+# a pickup (the real-world protocol's first stage, and the eval metric): the object lifted this far above its start
+LIFT_HEIGHT = 0.03  # m
 
 # --- simulation timing (env default, measured sweet spot) -------------------------------------------
 SIM_DT = 0.005  # s

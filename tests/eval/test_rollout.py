@@ -25,7 +25,9 @@ class ScriptedEnv:
         self.cfg = SimpleNamespace(mode=mode)
         self.ends = torch.tensor(ends)
         self.num_envs = len(ends)
-        self.refs = SimpleNamespace(ids=[f"r{i}" for i in range(len(ends))], num_refs=len(ends), frame=self._frame)
+        self.refs = SimpleNamespace(ids=[f"r{i}" for i in range(len(ends))], num_refs=len(ends), frame=self._frame,
+                                    leading_phases=self._no_phases)
+        self.state = SimpleNamespace(object_pos=torch.zeros(self.num_envs, 3), fingertip_dist=torch.zeros(self.num_envs, 5))
         self.ref_idx = torch.arange(self.num_envs)
         self.t = torch.zeros(self.num_envs, dtype=torch.long)
         self.tactile_map = torch.zeros(self.num_envs, 768)
@@ -35,6 +37,10 @@ class ScriptedEnv:
         m = torch.zeros(len(ref), 768)
         m[t >= 2, :10] = 2.0
         return {"tactile": m}
+
+    @staticmethod
+    def _no_phases(names):
+        raise DextagError("references: expected phase labels, found none")
 
     def reset(self):
         self.t[:] = 0
@@ -91,3 +97,23 @@ def test_mean_std_and_format():
     s = summarize([{"completion": 0.5, "obj": 1.0, "hand": 2.0, "agreement": math.nan},
                    {"completion": 1.0, "obj": 1.0, "hand": 2.0, "agreement": 0.5}])
     assert s["completion"]["mean"] == 0.75 and s["agreement"]["mean"] == 0.5
+
+
+def test_pickups_by_hand():
+    """Lifted at least 3 cm (or 80 % of the reference's own lift) and tracked to the end of the pickup phase."""
+    from dextag.eval.rollout import pickups
+
+    z = torch.zeros(5, 10, 3)
+    z[:3, 4, 2] = 0.05  # references 0-2 lift the object 5 cm within their pickup phase (frames 0-4)
+    z[3, 6, 2] = 0.02  # reference 3 lifts it only 2 cm, within its 8-frame phase
+    z[4, 3, 2] = 0.001  # reference 4 does not lift it
+    refs = SimpleNamespace(object_pos=z, leading_phases=lambda names: torch.tensor([5, 5, 5, 8, 5]))
+    steps = np.array([4, 4, 9, 9, 9])  # episode steps: reference 0 times out at the phase's last frame (4)
+    ended_by = ["end", "object_pos", "end", "object_pos", "end"]
+    lift = np.array([0.04, 0.04, 0.02, 0.017, 0.05])
+    got = pickups(refs, steps, ended_by, lift)
+    # 0: carried and lifted; 1: ended at the segment's last frame; 2: lifted 2 < 3 cm; 3: 17 mm >= 0.8 x 20 mm
+    # and tracked past frame 7; 4: the reference lifts nothing
+    np.testing.assert_array_equal(got[:4], [1.0, 0.0, 0.0, 1.0])
+    assert math.isnan(got[4])
+    assert np.isnan(pickups(SimpleNamespace(leading_phases=ScriptedEnv._no_phases), steps, ended_by, lift)).all()

@@ -17,6 +17,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from dextag.envs.obs import group_shape, obs_spec
+from dextag.errors import DextagError
 
 N_ACT = 27
 
@@ -50,7 +51,7 @@ class ToyTrackingEnv(VecEnv):
         self.pos = self.paths[self.ref_idx, 0].clone()
         self.last_action = torch.zeros(self.num_envs, N_ACT)
         self.refs = SimpleNamespace(ids=[f"toy_{i}" for i in range(cfg.num_refs)], num_refs=cfg.num_refs,
-                                    frame=self._ref_frame)
+                                    frame=self._ref_frame, leading_phases=self._no_phases)
         self.t = self.episode_length_buf
         self.tactile_map = torch.zeros(self.num_envs, 768)
         self.last_reward_terms: dict = {}
@@ -80,6 +81,15 @@ class ToyTrackingEnv(VecEnv):
     def _target(self, offset: int = 0) -> torch.Tensor:
         idx = (self.episode_length_buf + offset).clamp(max=self.paths.shape[1] - 1)
         return self.paths[self.ref_idx, idx]
+
+    @staticmethod
+    def _no_phases(names):
+        raise DextagError("references: expected phase labels, found none (toy paths have none)")
+
+    @property
+    def state(self) -> SimpleNamespace:
+        """The read-outs evaluation uses: the point as the object, its distance to the path as every tip's."""
+        return SimpleNamespace(object_pos=self.pos, fingertip_dist=torch.zeros(self.num_envs, 5))
 
     def get_observations(self) -> TensorDict:
         n = self.num_envs

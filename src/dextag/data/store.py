@@ -44,7 +44,7 @@ def _canonical(demo: Demo) -> dict[str, np.ndarray]:
     return out
 
 
-def _demoread_attrs(demo: Demo) -> dict:
+def _demo_attrs(demo: Demo) -> dict:
     fps = float(demo.fps) if isinstance(demo.fps, (int, float, np.number)) else demo.fps  # a bad one is reported
     return {"object": demo.object, "source": demo.source, "fps": fps, "schema_version": SCHEMA_VERSION,
             "units": json.dumps(UNITS)}
@@ -59,7 +59,7 @@ def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where:
         if demo.demo_id in seen:
             problems.append(f"{where}:{demo.demo_id}: expected unique demo ids, found a duplicate")
         seen.add(demo.demo_id)
-        problems += check_demo(_canonical(demo), _demoread_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
+        problems += check_demo(_canonical(demo), _demo_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
         for key, value in demo.extras.items():
             if not DEMO_ID.match(key) or not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
                 problems.append(f"{where}:{demo.demo_id}/extras/{key}: expected a numeric array under a plain name, "
@@ -72,7 +72,7 @@ def _write_demo(demos_group: h5py.Group, demo: Demo) -> None:
     for name, arr in _canonical(demo).items():
         lzf = "lzf" if name.startswith("tactile") else None
         g.create_dataset(name, data=arr, compression=lzf)
-    g.attrs.update(_demoread_attrs(demo))
+    g.attrs.update(_demo_attrs(demo))
     if demo.extras:
         ex = g.create_group("extras")
         for key, value in demo.extras.items():

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from dextag.constants import OBJECT_POS_LIMIT, OBJECT_ROT_LIMIT_DEG
+from dextag.constants import LIFT_HEIGHT, OBJECT_POS_LIMIT, OBJECT_ROT_LIMIT_DEG
 from dextag.geometry import axis_angle_between, quat_angle
 from dextag.paths.segments import point_world
 
@@ -26,7 +26,7 @@ STAGES = ("pickup", "grasp_pose", "place")
 
 @dataclass(frozen=True)
 class StageConfig:
-    lift_height: float = 0.03  # m above the start height
+    lift_height: float = LIFT_HEIGHT  # m above the start height
     pos_limit: float = OBJECT_POS_LIMIT  # m
     rot_limit_deg: float = OBJECT_ROT_LIMIT_DEG
     place_tol: float = 0.05  # m, final position vs reference final position

@@ -21,6 +21,7 @@ from dextag.geometry import inverse_transform_points, quat_slerp, transform_poin
 from dextag.retarget.table_check import ARM_TABLE_KEY
 
 Tensor = torch.Tensor
+PICKUP_PHASES = ("approach", "pickup")  # the pickup segment of a demo (synth: close the grasp, then lift)
 
 
 @dataclass

@@ -27,6 +27,11 @@ def main(argv: list[str]) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     out = evaluate_run(args.run, args.split, args.video, args.floor)
-    print(json.dumps({"split": out["split"], "references": out["references"], **out["summary"],
-                      "replay_floor": out.get("replay_floor", {}).get("summary")}))
+    floor = out.get("replay_floor", {})
+    line = f"pickups: {out['pickups']} of {out['pickup_references']}; completion {out['summary']['completion']['mean']:.3f}"
+    if floor:
+        line += f" (open-loop replay: {floor['pickups']} pickups, {floor['summary']['completion']['mean']:.3f})"
+    print(line)
+    print(json.dumps({"split": out["split"], "references": out["references"], "pickups": out["pickups"],
+                      **out["summary"], "replay_floor": floor.get("summary"), "floor_pickups": floor.get("pickups")}))
     return 0

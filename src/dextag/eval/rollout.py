@@ -17,6 +17,12 @@ from typing import Callable
 import numpy as np
 import torch
 
+from dextag import tactile
+from dextag.envs.rewards import obj_hand_aggregates
+
+from dextag.constants import LIFT_HEIGHT
+from dextag.envs.reference import PICKUP_PHASES
+from dextag.envs.scene import fingertip_pixel_matrix
 from dextag.errors import DextagError
 
 Tensor = torch.Tensor
@@ -34,20 +40,33 @@ class RolloutResult:
     steps: np.ndarray  # control steps of the episode
     termination: dict[str, int] = field(default_factory=dict)  # reason -> episodes ended by it
     ended_by: list[str] = field(default_factory=list)  # per reference: its termination reasons ("+"), or "end"
+    # lift success: the object rose `pickup_lift` above its start and the episode tracked the reference to the
+    # end of its pickup phase (`pickup`: NaN without phase labels); the highest lift (m)
+    pickup: np.ndarray | None = None
+    lift: np.ndarray | None = None
+    # (M,5) m: mean distal-pad-to-object distance of each finger over the frames the reference's glove map shows
+    # that finger touching (NaN: never)
+    tip_dist_on_contact: np.ndarray | None = None
 
     def rows(self) -> list[dict]:
-        ended_by = self.ended_by or [""] * len(self.ids)
-        return [{"ref": rid, "completion": float(c), "obj": float(o), "hand": float(h), "agreement": float(a),
-                 "steps": int(s), "ended_by": e}
-                for rid, c, o, h, a, s, e in zip(self.ids, self.completion, self.obj, self.hand, self.agreement,
-                                                 self.steps, ended_by)]
+        n = len(self.ids)
+        ended_by = self.ended_by or [""] * n
+        pickup = self.pickup if self.pickup is not None else np.full(n, np.nan)
+        lift = self.lift if self.lift is not None else np.full(n, np.nan)
+        tips = self.tip_dist_on_contact if self.tip_dist_on_contact is not None else np.full((n, 5), np.nan)
+        return [{"ref": rid, "completion": float(c), "pickup": float(p), "obj": float(o), "hand": float(h),
+                 "agreement": float(a), "steps": int(s), "ended_by": e, "lift_mm": round(1000 * float(lf), 1),
+                 **{f"tip{i + 1}_contact_mm": round(1000 * float(d), 1) for i, d in enumerate(tip)}}
+                for rid, c, p, o, h, a, s, e, lf, tip in zip(self.ids, self.completion, pickup, self.obj, self.hand,
+                                                             self.agreement, self.steps, ended_by, lift, tips)]
+
+    @property
+    def pickups(self) -> int:
+        return int(np.nansum(self.pickup)) if self.pickup is not None else 0
 
 
 def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResult:
     """Run reference i in env i until its first episode ends. `on_step(env, running (N,) bool)` after each step."""
-    from dextag import tactile
-    from dextag.envs.rewards import obj_hand_aggregates
-
     if env.cfg.mode != "eval":
         raise DextagError(f"evaluation: expected an env in eval mode, found mode {env.cfg.mode!r}")
     m = env.refs.num_refs
@@ -57,11 +76,15 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
     active = torch.zeros(n, dtype=torch.bool)
     active[:m] = True
     sums = {k: torch.zeros(n, dtype=torch.float64) for k in ("Obj", "Hand", "agree", "steps", "contact")}
+    lift = torch.zeros(n, dtype=torch.float64)
+    tip_sum, tip_count = torch.zeros(n, 5, dtype=torch.float64), torch.zeros(n, 5, dtype=torch.float64)
+    tip_pixels = fingertip_pixel_matrix(env.tactile_map.device)
     comp = torch.full((n,), math.nan, dtype=torch.float64)
     reasons: dict[str, int] = {}
     ended_by = ["end"] * m
     with torch.inference_mode():  # reset inside too: the env's buffers become inference tensors here
         obs = env.reset()
+        z0 = env.state.object_pos[:, 2].double().cpu()
         while active.any():
             obs, _, done, _ = env.step(act(obs))
             done = done.bool().cpu()
@@ -78,6 +101,10 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
                 sim = tactile.similarity_reward(env.tactile_map.reshape(-1, 24, 32), ref_map.reshape(-1, 24, 32))
                 sums["agree"] += torch.where(contact, sim.double().cpu(), 0.0)
                 sums["contact"] += contact.double()
+                lift = torch.maximum(lift, torch.where(cont, env.state.object_pos[:, 2].double().cpu() - z0, 0.0))
+                touching = ((ref_map @ tip_pixels.T) > 0).cpu() & cont[:, None]  # (N,5): the glove's finger gates
+                tip_sum += torch.where(touching, env.state.fingertip_dist.double().cpu(), 0.0)
+                tip_count += touching.double()
             why: dict[int, list[str]] = {}
             for k, v in env.last_terminations.items():
                 hit = v.cpu() & done & was
@@ -104,4 +131,24 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
         steps=steps.numpy().astype(np.int64),
         termination=reasons,
         ended_by=ended_by,
+        pickup=pickups(env.refs, steps.numpy(), ended_by, lift[:m].numpy()),
+        lift=lift[:m].numpy(),
+        tip_dist_on_contact=torch.where(tip_count > 0, tip_sum / tip_count.clamp_min(1), math.nan)[:m].numpy(),
     )
+
+
+def pickups(refs, steps: np.ndarray, ended_by: list[str], lift: np.ndarray) -> np.ndarray:
+    """(M,) 1.0 where the episode lifted the object (at least `LIFT_HEIGHT`, or 80 % of the reference's own lift
+    if that is lower) and tracked the reference to the end of its pickup phase; 0.0 where not; NaN where the
+    reference has no phase labels or does not lift the object itself."""
+    try:
+        end = refs.leading_phases(PICKUP_PHASES).cpu().numpy()
+    except DextagError:
+        return np.full(len(steps), np.nan)
+    z = refs.object_pos[..., 2].cpu().numpy()
+    frames = np.arange(z.shape[1])[None]
+    ref_lift = np.where(frames < end[:, None], z - z[:, :1], -np.inf).max(axis=1)
+    # tracked through the segment's last frame (end - 1): a later termination, or the time-out at that frame
+    carried = (steps > end - 1) | ((steps == end - 1) & np.array([e == "end" for e in ended_by]))
+    lifted = lift >= np.minimum(LIFT_HEIGHT, 0.8 * ref_lift)
+    return np.where(ref_lift > 0.2 * LIFT_HEIGHT, (carried & lifted).astype(float), np.nan)

@@ -10,6 +10,8 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from dextag.constants import CONTROL_DT
 from dextag.errors import DextagError
 from dextag.eval.metrics import summarize
@@ -48,9 +50,12 @@ def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = 
     summary = {"run": str(run), "split": split, "task": cfg.task, "variant": cfg.variant, "seed": cfg.seed,
                "references": len(result.ids), "summary": summarize(result.rows()), "termination": result.termination,
                "per_reference": result.rows()}
+    summary["pickups"] = result.pickups
+    summary["pickup_references"] = int(np.isfinite(result.pickup).sum())  # references with a pickup phase that lift
     if floor:  # the open-loop replay of the same references, same loop: the floor a policy must beat
         replay = rollout(env, lambda obs: env.reference_action())
-        summary["replay_floor"] = {"summary": summarize(replay.rows()), "per_reference": replay.rows()}
+        summary["replay_floor"] = {"summary": summarize(replay.rows()), "pickups": replay.pickups,
+                                   "per_reference": replay.rows()}
     if hook is not None:
         summary["videos"] = [str(p) for p in hook.write(out_dir / "videos", result.ids, fps=1.0 / CONTROL_DT)]
     out_dir.mkdir(parents=True, exist_ok=True)

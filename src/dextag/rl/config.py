@@ -52,6 +52,9 @@ class ModelConfig:
     tcn_kernel: int = 3
     tcn_layers: int = 3
     tcn_latent: int = 128
+    # > 0: the critic encodes each tactile map (t_sim, t_ref) with a shared tactile_hidden -> this encoder instead
+    # of taking the 2 x 768 raw values into its first layer (0: raw, the first runs' critic)
+    critic_tactile_latent: int = 0
     init_std: float = 0.3  # action noise in normalised joint units ([-1, 1] spans the joint range)
     noise_correlation: float = 0.0  # AR(1) coefficient of the rollout noise per control step (0: white, rsl_rl's)
     obs_normalization: bool = True
@@ -222,6 +225,8 @@ def rsl_rl_cfg(cfg: TrainConfig, run_name: str = "") -> dict:
             "hidden_dims": list(m.critic_hidden),
             "obs_normalization": m.obs_normalization,
             "tactile_slices": critic_tactile,
+            "tactile_hidden": m.tactile_hidden,
+            "tactile_latent": m.critic_tactile_latent,
         },
         "algorithm": {"class_name": "PPO", **dataclasses.asdict(cfg.ppo)},
     }

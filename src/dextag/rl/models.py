@@ -201,24 +201,43 @@ class _ExportActor(nn.Module):
 
 
 class TactileMLPCritic(MLPModel):
-    """rsl_rl's MLP critic, with `tactile_slices` of its flat input log1p-compressed instead of normalised."""
+    """rsl_rl's MLP critic, with `tactile_slices` of its flat input log1p-compressed instead of normalised.
+
+    `tactile_latent > 0`: each tactile slice (a 24x32 map: t_sim, t_ref) goes through one shared small encoder
+    (`tactile_hidden` -> `tactile_latent`) before the MLP, instead of entering its first layer raw; the maps are
+    most of the critic's input, so this is most of its cost (measured in `dextag bench ppo`)."""
 
     def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
                  hidden_dims: tuple[int, ...] | list[int] = (512, 512, 256), activation: str = "elu",
                  obs_normalization: bool = True, distribution_cfg: dict | None = None,
-                 tactile_slices: list[list[int]] | None = None) -> None:
+                 tactile_slices: list[list[int]] | None = None, tactile_hidden: int = 64,
+                 tactile_latent: int = 0) -> None:
+        flat_dim = sum(obs[g].shape[-1] for g in obs_groups[obs_set])
+        keep, tactile = _column_indices(flat_dim, tactile_slices)
+        widths = {stop - start for start, stop in tactile_slices or []}
+        if tactile_latent > 0 and len(widths) > 1:
+            raise ValueError(f"critic tactile encoder: expected tactile slices of one width, found {sorted(widths)}")
+        self._maps = len(tactile_slices or []) if tactile_latent > 0 else 0
+        self._latent_dim = len(keep) + (self._maps * tactile_latent if self._maps else len(tactile))
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization=False,
                          distribution_cfg=distribution_cfg)
-        keep, tactile = _column_indices(self.obs_dim, tactile_slices)
         self.register_buffer("keep_idx", keep, persistent=False)
         self.register_buffer("tactile_idx", tactile, persistent=False)
         self.obs_normalization = obs_normalization
         self.obs_normalizer = EmpiricalNormalization(len(keep)) if obs_normalization else nn.Identity()
+        self.tactile_encoder = (nn.Sequential(nn.Linear(widths.pop(), tactile_hidden), nn.ELU(),
+                                              nn.Linear(tactile_hidden, tactile_latent), nn.ELU())
+                                if self._maps else nn.Identity())
+
+    def _get_latent_dim(self) -> int:
+        return self._latent_dim
 
     def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None,
                    hidden_state: HiddenState = None) -> torch.Tensor:
         flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
         rest, tactile = _split_columns(flat, self.keep_idx, self.tactile_idx)
+        if self._maps:  # (N, maps * P) -> one encoding per map
+            tactile = self.tactile_encoder(tactile.reshape(tactile.shape[0], self._maps, -1)).flatten(1)
         # column order changes (tactile last) but is fixed, which is all the MLP needs
         return torch.cat([self.obs_normalizer(rest), tactile], dim=-1)
 

@@ -22,10 +22,10 @@ from typing import Callable
 from dextag.assets.objects import OBJECTS
 from dextag.envs.augment import AugmentConfig
 from dextag.envs.maniptrans import maniptrans_weights
+from dextag.envs.reference import PICKUP_PHASES
 from dextag.errors import DextagError
 from dextag.rl.config import MODEL_PRESETS, TrainConfig, train_env_config
 
-PICKUP_PHASES = ("approach", "pickup")  # synth: pickup = close the grasp, then lift
 PICKUP_SUFFIX = "-pickup"
 PICKUP_OBJECTS = ("pen", "hammer")
 
