@@ -114,7 +114,7 @@ def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
         (out / "split_result.json").write_text(json.dumps(result))
         return result
 
-    monkeypatch.setattr(distill, "distill_split", fake_distill_split)
+    monkeypatch.setattr(experiment_cli, "distill_split", fake_distill_split)
     out = tmp_path / "ctl"
     argv = ["splits", *COMMON, "--ratios", "1:9", "--splits", "1", "--out", str(out), "--student",
             "--distill-iterations", "2", "--distill-budget", "smoke"]

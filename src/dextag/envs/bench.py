@@ -9,11 +9,21 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import torch
 import tyro
 
+from dextag.assets.objects import get_object
+from dextag.assets.scene import build_scene
+from dextag.envs.config import TrackingEnvConfig
+from dextag.envs.reference import ReferenceSet
+from dextag.envs.scene import build_tactile_sensor, joint1_pivot
+from dextag.envs.tracking import TrackingEnv
 from dextag.errors import DextagError
+from dextag.sim.backend import make_backend
+from dextag.sim.model import prepare_model
+from dextag.tactile.sensor import TactileSensor
 from dextag.utils.bench import record
 
 
@@ -36,15 +46,6 @@ class Args:
 
 def build(args: Args):
     """The env and its backend for the benchmark; tactile points from the package, else a stand-in."""
-    from dextag.envs.reference import ReferenceSet
-    from dextag.envs.config import TrackingEnvConfig
-    from dextag.envs.scene import joint1_pivot, build_tactile_sensor
-    from dextag.envs.tracking import TrackingEnv
-    from dextag.assets.objects import get_object
-    from dextag.assets.scene import build_scene
-    from dextag.sim.backend import make_backend
-    from dextag.sim.model import prepare_model
-
     obj = get_object(args.object)
     sim_model = prepare_model(build_scene(obj))
     backend = make_backend(args.backend, sim_model, args.envs, args.substeps, object_parts=obj.parts)
@@ -56,11 +57,7 @@ def build(args: Args):
     try:
         sensor, points = build_tactile_sensor(obj, backend.hand_body_names, "cpu"), "packaged"
     except DextagError:
-        from types import SimpleNamespace
-
         import numpy as np
-
-        from dextag.tactile.sensor import TactileSensor
 
         # stand-in until dextag.tactile.points exists: 700 points spread over the hand bodies' origins
         names = backend.hand_body_names

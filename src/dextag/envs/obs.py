@@ -22,6 +22,7 @@ wrist (or object) position so that the policy is translation invariant; quaterni
 from __future__ import annotations
 
 from dextag.constants import CRITIC_HISTORY, FUTURE_FRAMES, N_ACTIONS, N_FINGERS, TACTILE_PIXELS
+from dextag.errors import DextagError
 
 Spec = dict[str, list[tuple[str, tuple[int, ...]]]]
 
@@ -71,8 +72,6 @@ def critic_has_t_ref(variant: str) -> bool:
 
 
 def check_variant(variant: str) -> None:
-    from dextag.errors import DextagError
-
     if variant not in VARIANTS:
         raise DextagError(f"env config:variant: expected one of {', '.join(VARIANTS)}, found {variant!r}")
 

@@ -14,11 +14,16 @@ from typing import Sequence
 import numpy as np
 import torch
 
+from dextag.assets.objects import get_object
 from dextag.constants import CONTROL_DT, N_FINGERS, TACTILE_PIXELS
 from dextag.data.demo import PHASES
+from dextag.data.store import open_dataset
 from dextag.errors import DextagError
-from dextag.geometry import inverse_transform_points, quat_slerp, transform_points
+from dextag.geometry import inverse_transform_points
+from dextag.geometry import inverse_transform_points as inv
+from dextag.geometry import quat_slerp, transform_points
 from dextag.retarget.table_check import ARM_TABLE_KEY
+from dextag.tactile.sdf import object_sdf
 
 Tensor = torch.Tensor
 PICKUP_PHASES = ("approach", "pickup")  # the pickup segment of a demo (synth: close the grasp, then lift)
@@ -116,8 +121,6 @@ class ReferenceSet:
 
         A fixture for tests and benchmarks (no demo files needed): one reference per state row.
         """
-        from dextag.geometry import inverse_transform_points as inv
-
         m = state.qpos.shape[0]
         rep = lambda x: x.detach().float()[:, None].expand((m, length) + tuple(x.shape[1:])).clone()
         tips_local = inv(state.wrist_pos, state.wrist_quat, state.fingertip_pos)
@@ -166,8 +169,6 @@ class ReferenceSet:
     def from_file(cls, path, ids: Sequence[str] | None = None, device="cpu", with_object_parts: bool = True,
                   control_dt: float = CONTROL_DT) -> "ReferenceSet":
         """Load the references of an HDF5 dataset (`dextag.data.store`), optionally only `ids`."""
-        from dextag.data.store import open_dataset
-
         ds = open_dataset(path)
         wanted = list(ds.demo_ids) if ids is None else list(ids)
         missing = [i for i in wanted if i not in set(ds.demo_ids)]
@@ -181,8 +182,6 @@ class ReferenceSet:
                                   f"{len(wanted)}; run `dextag retarget` first")
         parts = None
         if with_object_parts and demos:
-            from dextag.assets.objects import get_object
-
             try:
                 parts = get_object(demos[0].object).parts
             except Exception:  # unknown object name: no geometric gates, reported when geom_gated is used
@@ -298,8 +297,6 @@ def reference_fingertip_dist(refs: ReferenceSet, parts, fingertip_local: Tensor 
     fingertip_local (M,Tmax,5,3) wrist frame, default `refs.fingertip_local`; wrist_pos (M,Tmax,3) the frame's
     origin, default `refs.wrist_pos` (the human tips go with the human wrist, not the retargeted palm).
     """
-    from dextag.tactile.sdf import object_sdf
-
     local_tips = refs.fingertip_local if fingertip_local is None else fingertip_local
     origin = refs.wrist_pos if wrist_pos is None else wrist_pos
     tips = ReferenceSet.fingertip_world(origin, refs.wrist_quat, local_tips)  # (M,T,5,3)

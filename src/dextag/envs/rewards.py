@@ -17,9 +17,10 @@ from dataclasses import dataclass
 
 import torch
 
+from dextag import tactile
 from dextag.constants import GEOM_GATE_DISTANCE, K_PROX, K_TAC
 from dextag.envs.obs import check_variant
-from dextag.geometry import axis_angle_between, quat_angle
+from dextag.geometry import axis_angle_between, quat_angle, quat_apply
 
 Tensor = torch.Tensor
 
@@ -79,8 +80,6 @@ def tool_point(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tensor, poi
 
 def tool_point_error(pos: Tensor, quat: Tensor, ref_pos: Tensor, ref_quat: Tensor, point: Tensor) -> Tensor:
     """|x - x_ref| (N,) m for the object-frame `point` (3,) under object poses (N,3)/(N,4) wxyz and their references."""
-    from dextag.geometry import quat_apply
-
     p = point.to(pos).expand_as(pos)
     return position_error(pos + quat_apply(quat, p), ref_pos + quat_apply(ref_quat, p))
 
@@ -141,8 +140,6 @@ def tactile_gates(variant: str, t_ref: Tensor, ref_fingertip_dist: Tensor | None
     Measured gates (paper): max over each fingertip's pixels of t_ref (N,24,32) > 0. `geom_gated`:
     reference fingertip-object distance (N,5) m < GEOM_GATE_DISTANCE (ManipTrans-style label).
     """
-    from dextag import tactile
-
     if variant == "geom_gated":
         if ref_fingertip_dist is None:
             raise ValueError("geom_gated needs the reference fingertip-object distances")
@@ -163,8 +160,6 @@ def tactile_terms(
     fingertip_dist (N,5) m signed (sim); t_sim, t_ref (N,24,32) N-like maps. Terms a variant does not
     use are absent (never computed), so `no_tactile` returns {}.
     """
-    from dextag import tactile
-
     check_variant(variant)
     terms: dict[str, Tensor] = {}
     if variant in ("full", "prox_only", "geom_gated"):

@@ -3,15 +3,27 @@
 from __future__ import annotations
 
 import importlib
+import json
 from pathlib import Path
 
 import tyro
 
 from dextag.errors import DextagError
-from dextag.eval.experiments import (LABELS, PAPER_ORDER, AblationArgs, SplitsArgs, ablation_jobs, reference_ids, run,
-                                     splits_jobs)
+from dextag.eval.experiments import (
+    LABELS,
+    PAPER_ORDER,
+    AblationArgs,
+    SplitsArgs,
+    ablation_jobs,
+    reference_ids,
+    run,
+    splits_jobs,
+)
 from dextag.eval.report import write_ablation_report, write_splits_report
+from dextag.eval.student import distill_split
+from dextag.rl.distill_config import budget_config
 from dextag.rl.tasks import config_from_argv
+from dextag.utils.atomic import write_text_atomic
 
 EXPERIMENTS = {
     "ablation": "dextag.eval.cli:ablation_main",
@@ -61,12 +73,6 @@ def splits_main(argv: list[str]) -> int:
 def controller_report(jobs, out: Path, args) -> str:
     """Distil every split's teacher (resumable: a finished split is read back) and append the table of
     student vs teacher completion (object-only terminations) to the splits report."""
-    import json
-
-    from dextag.eval.student import distill_split
-    from dextag.rl.distill_config import budget_config
-    from dextag.utils.atomic import write_text_atomic
-
     lines = ["## Controller (student) after distillation", "",
              "| Train:Eval | split | Student train / eval (%) | Teacher train / eval (%) |", "|---|---|---|---|"]
     for job in jobs:

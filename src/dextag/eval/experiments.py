@@ -21,6 +21,7 @@ from typing import Annotated
 
 import tyro
 
+from dextag.data.store import open_dataset
 from dextag.envs.obs import VARIANTS
 from dextag.errors import DextagError
 from dextag.eval.jobs import Job, run_jobs
@@ -102,8 +103,6 @@ def parse_ratios(text: str) -> list[tuple[int, int]]:
 
 def reference_ids(refs: str) -> list[str]:
     """Ids of the retargeted demos (references) of a dataset, in file order."""
-    from dextag.data.store import open_dataset
-
     ds = open_dataset(refs)
     ids = []
     for demo_id in ds.demo_ids:

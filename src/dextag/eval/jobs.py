@@ -17,7 +17,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import torch
+
 from dextag.errors import DextagError
+from dextag.eval.teacher import evaluate_run
+from dextag.rl.config import config_from_dict
+from dextag.rl.run_dir import CONFIG_FILE, LAST, checkpoint_dir
+from dextag.rl.train import resume, train
 from dextag.utils.atomic import write_text_atomic
 
 
@@ -36,13 +42,6 @@ def run_job(job: Job, threads: int = 1) -> dict:
     result_path = Path(job.result_path)
     if result_path.exists():
         return json.loads(result_path.read_text())
-    import torch
-
-    from dextag.eval.teacher import evaluate_run
-    from dextag.rl.config import config_from_dict
-    from dextag.rl.run_dir import CONFIG_FILE, LAST, checkpoint_dir
-    from dextag.rl.train import resume, train
-
     torch.set_num_threads(threads)
     run = Path(job.run_dir)
     start = time.perf_counter()

@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass
 
 import torch
 import tyro
 
+from dextag.envs.config import TrackingEnvConfig
+from dextag.envs.reference import ReferenceSet
+from dextag.envs.tracking import TrackingEnv
 from dextag.errors import DextagError
 from dextag.eval.rollout import rollout
+from dextag.utils.atomic import write_text_atomic
 
 
 def replay(env) -> dict:
@@ -64,11 +69,6 @@ class Args:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dextag.envs.reference import ReferenceSet
-    from dextag.envs.config import TrackingEnvConfig
-    from dextag.envs.tracking import TrackingEnv
-    from dextag.utils.atomic import write_text_atomic
-
     args = tyro.cli(Args, args=argv)
     refs = ReferenceSet.from_file(args.refs)
     cfg = TrackingEnvConfig(object=refs.object, num_envs=refs.num_refs, variant=args.variant, mode="eval",
@@ -83,8 +83,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    import sys
-
     try:
         sys.exit(main(sys.argv[1:]))
     except DextagError as err:  # the CLI's one-line error, exit 2

@@ -36,11 +36,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Callable
 
+import torch
 import tyro
+from tqdm import tqdm
 
+from dextag.data.store import open_dataset
 from dextag.errors import DextagError
+from dextag.eval.teacher import evaluate_run
 from dextag.rl.config import TrainConfig
+from dextag.rl.run_dir import CONFIG_FILE
 from dextag.rl.tasks import BASELINES, DEFAULT_PRESET, config_from_argv
+from dextag.rl.train import resume, train
 from dextag.utils.atomic import write_text_atomic
 
 METHODS = {"dextag": "dextag (ours)", "maniptrans": "ManipTrans-style"}  # method -> label
@@ -241,10 +247,6 @@ def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path) -> Trai
 def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
     """`dextag eval RUN --split train` (the group's own references, deterministic, from frame 0) ->
     ({id: policy completion}, {id: open-loop replay floor completion})."""
-    import torch
-
-    from dextag.eval.teacher import evaluate_run
-
     with torch.inference_mode():  # the replay-floor rollout resets an env whose buffers were made in inference mode
         summary = evaluate_run(run, split="train", floor=True)
     policy = {r["ref"]: float(r["completion"]) for r in summary["per_reference"]}
@@ -254,9 +256,6 @@ def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
 
 def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> GroupResult:
     """Train (or resume) one group's policy, evaluate it on its group, save the result JSON."""
-    from dextag.rl.run_dir import CONFIG_FILE
-    from dextag.rl.train import resume, train
-
     key = group_key(method, obj, ids)
     result_path = cfg.out / "groups" / f"{key}.json"
     if result_path.exists():
@@ -282,8 +281,6 @@ def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> Grou
 
 def reference_ids(refs: Path, objects: list[str], max_per_object: int | None) -> dict[str, list[str]]:
     """Retargeted reference ids per object, in dataset order."""
-    from dextag.data.store import open_dataset
-
     ds = open_dataset(refs)
     out: dict[str, list[str]] = {o: [] for o in objects}
     for demo_id in ds.demo_ids:
@@ -318,8 +315,6 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
                     if key not in seen:
                         seen.add(key)
                         jobs.append((method, obj, group))
-    from tqdm import tqdm
-
     results = [runner(cfg, m, o, g) for m, o, g in tqdm(jobs, desc="scaling groups", file=sys.stderr)]
     rows = build_table(results, methods, objects, sizes, counts, groups_of)
     report = "\n\n".join([

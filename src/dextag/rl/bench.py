@@ -17,8 +17,13 @@ from dataclasses import dataclass
 
 import torch
 import tyro
+from rsl_rl.runners import OnPolicyRunner
 
+from dextag.envs.bench import Args as EnvArgs
+from dextag.envs.bench import build
 from dextag.errors import DextagError
+from dextag.rl.config import TrainConfig, model_preset, rsl_rl_cfg, train_env_config
+from dextag.rl.models import parameter_count
 from dextag.utils.bench import record
 
 
@@ -41,13 +46,6 @@ class Args:
 
 
 def main(argv: list[str]) -> int:
-    from rsl_rl.runners import OnPolicyRunner
-
-    from dextag.envs.bench import Args as EnvArgs
-    from dextag.envs.bench import build
-    from dextag.rl.config import TrainConfig, model_preset, rsl_rl_cfg, train_env_config
-    from dextag.rl.models import parameter_count
-
     args = tyro.cli(Args, args=argv)
     if args.envs < 1 or args.iterations < 1:
         raise DextagError(f"bench ppo:--envs/--iterations: expected >= 1, found {args.envs}/{args.iterations}")
