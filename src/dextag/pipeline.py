@@ -28,21 +28,19 @@ class DemoConfig:
 
     out: Path = Path("runs/demo")
     """Folder for every output of the demo."""
-    object: str = "hammer"
-    """Object of the synthetic demonstrations. Hammer by default: at this budget its teacher learns to keep the
-    fingertips within their limits on some references (measured 2026-12-17: 66.6 vs 63.4 % replay floor, seed 0);
-    on the pen it stays within a point of the floor (results/README.md)."""
+    object: str = "pen"
+    """Object of the synthetic demonstrations (the teacher trains on its pickup task)."""
     n_demos: int = 12
     """Synthetic demonstrations to generate."""
     noise: str = "paper"
     """Measurement-noise level of the synthetic glove, tracker and pose estimator."""
-    physics: bool = False
-    """Generate the demos in physics (`dextag data synth`'s default). Off in the demo: redrawing plans until one
-    holds in MuJoCo took ~45 s per hammer demo on the 2-core box (9 min for 12), the kinematic plan 2-3 s."""
+    physics: bool = True
+    """Generate the demos in physics (`dextag data synth`'s default: plans redrawn until they hold in MuJoCo;
+    ~5 s per pen demo on the 2-core box, ~45 s per hammer demo)."""
     train_task: str | None = None
     """Task the teacher is trained on; default `<object>-pickup` (the short-horizon pickup task fits a CPU budget)."""
-    train_budget: str = "49152"
-    """PPO budget: a preset (smoke|cpu|gpu|paper) or env steps; 49152 = 16 iterations of 128 envs × 24 steps."""
+    train_budget: str = "demo"
+    """PPO budget: a preset (smoke|demo|cpu|gpu|paper) or env steps (`dextag.rl.budgets`)."""
     preset: str = "cpu"
     """Teacher recipe (`dextag train --preset`): `cpu` (residual actions, correlated exploration, no augmentation)
     is the one measured to learn on a CPU; `paper` is the paper's settings."""

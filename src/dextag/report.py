@@ -23,17 +23,31 @@ def _pct(x) -> str:
     return "–" if x is None else f"{100 * x:.1f}"
 
 
+def _yes(x) -> str:
+    return "–" if x is None else ("**yes**" if x == 1 else "no")
+
+
+def demo_summary(data: dict) -> dict:
+    """The headline of a teacher evaluation (`dextag eval` JSON): pickups of teacher and replay, completions."""
+    floor = data.get("replay_floor", {})
+    return {"teacher_pickups": int(data.get("pickups", 0)), "floor_pickups": int(floor.get("pickups", 0)),
+            "n_refs": int(data.get("references", 0)), "pickup_references": int(data.get("pickup_references", 0)),
+            "teacher_completion": data["summary"]["completion"]["mean"],
+            "floor_completion": floor.get("summary", {}).get("completion", {}).get("mean")}
+
+
 def _per_reference(data: dict) -> list[str]:
     """Per-reference completion and what ended each episode, teacher next to the replay floor."""
     floor = {r["ref"]: r for r in data.get("replay_floor", {}).get("per_reference", [])}
     rows = data.get("per_reference", [])
     if not rows:
         return []
-    lines = ["", "| reference | teacher (%) | teacher ended by | replay floor (%) | floor ended by |", "|---|---|---|---|---|"]
+    lines = ["", "| reference | teacher pickup | replay pickup | teacher (%) | teacher ended by | replay floor (%) | "
+             "floor ended by |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         f = floor.get(r["ref"], {})
-        lines.append(f"| {r['ref']} | {_pct(r['completion'])} | {r.get('ended_by', '–')} | {_pct(f.get('completion'))} | "
-                     f"{f.get('ended_by', '–')} |")
+        lines.append(f"| {r['ref']} | {_yes(r.get('pickup'))} | {_yes(f.get('pickup'))} | {_pct(r['completion'])} | "
+                     f"{r.get('ended_by', '–')} | {_pct(f.get('completion'))} | {f.get('ended_by', '–')} |")
     lines += ["", "Ended by: `object_pos`: the simulated object was more than 58 mm from the reference's (in a pickup "
               "task, the reference lifted it and the simulated one stayed on the table); `object_rot`: turned more than "
               "43.7 deg away; `fingertip`: a fingertip beyond its limit; `table_force`: the hand pressed on the table "
@@ -49,6 +63,10 @@ def _eval_table(run: Path) -> list[str]:
     for path in sorted((run / "train" / "eval").glob("*.json")):
         data = json.loads(path.read_text())
         summ, floor = data["summary"], data.get("replay_floor", {}).get("summary", {})
+        head = demo_summary(data)
+        verdicts.append(f"**Pickups on the {data.get('split')} references: teacher {head['teacher_pickups']} of "
+                        f"{head['n_refs']}, open-loop replay {head['floor_pickups']} of {head['n_refs']}** (the object "
+                        "lifted 3 cm and carried to the end of the demo's pickup phase).")
         if "completion" in floor:
             diff = 100 * (summ["completion"]["mean"] - floor["completion"]["mean"])
             verdicts.append(f"On the {data.get('split')} references the teacher is {abs(diff):.1f} points "
@@ -78,6 +96,9 @@ def write_report(run: Path, state: dict) -> Path:
     for name, info in state.items():
         md.append(f"| {name} | {info.get('status')} | {info.get('seconds', '')} | `{info.get('command', '')}` |")
     table = _eval_table(run)
+    evals = sorted((run / "train" / "eval").glob("*.json"))
+    if evals:  # the headline as numbers (`runs/demo/summary.json`)
+        write_text_atomic(run / "summary.json", json.dumps(demo_summary(json.loads(evals[0].read_text())), indent=1))
     if table:
         md += ["", "## Results", "", "Trajectory Completion from frame 0 of every reference (deterministic policy). "
                "The replay floor commands the retargeted reference joints open loop; a policy must beat it.", ""] + table

@@ -41,10 +41,11 @@ def test_report_lists_stages_results_and_figures(tmp_path):
     summary = {"completion": stat(0.5, 0.1), "obj": stat(1.0, 0), "hand": stat(2.0, 0), "agreement": stat(0.9, 0)}
     (tmp_path / "train" / "eval").mkdir(parents=True)
     (tmp_path / "train" / "eval" / "train.json").write_text(json.dumps(
-        {"split": "train", "task": "pen-pickup", "variant": "full", "references": 4, "summary": summary,
-         "per_reference": [{"ref": "a", "completion": 0.5, "ended_by": "object_pos"}],
-         "replay_floor": {"summary": {**summary, "completion": stat(0.2, 0.0)},
-                          "per_reference": [{"ref": "a", "completion": 0.2, "ended_by": "fingertip"}]}}))
+        {"split": "train", "task": "pen-pickup", "variant": "full", "references": 4, "pickups": 3,
+         "pickup_references": 4, "summary": summary,
+         "per_reference": [{"ref": "a", "completion": 0.5, "pickup": 1.0, "ended_by": "object_pos"}],
+         "replay_floor": {"summary": {**summary, "completion": stat(0.2, 0.0)}, "pickups": 1,
+                          "per_reference": [{"ref": "a", "completion": 0.2, "pickup": 0.0, "ended_by": "fingertip"}]}}))
     (tmp_path / "student").mkdir()
     (tmp_path / "student" / "eval_all.json").write_text(json.dumps(
         {"teacher": {"mean_completion": 0.4, "per_reference": {"a": 0.4}},
@@ -55,7 +56,10 @@ def test_report_lists_stages_results_and_figures(tmp_path):
     assert "| synth | done | 1.5 |" in text
     assert "| teacher (full, pen-pickup) | 4 train | 50.0 ± 10.0 | 1.000 | 2.000 | 20.0 |" in text
     assert "| student, object-only terminations | 1 | 30.0 | – | – | – |" in text
-    assert "| a | 50.0 | object_pos | 20.0 | fingertip |" in text  # per reference: what ended each episode
+    assert "| a | **yes** | no | 50.0 | object_pos | 20.0 | fingertip |" in text  # per reference: pickups, endings
+    assert "**Pickups on the train references: teacher 3 of 4, open-loop replay 1 of 4**" in text
+    head = json.loads((tmp_path / "summary.json").read_text())
+    assert (head["teacher_pickups"], head["floor_pickups"], head["n_refs"]) == (3, 1, 4)
     assert "![scene](scene.png)" in text
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and 'src="scene.png"' in html

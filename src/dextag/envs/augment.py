@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import torch
 
 from dextag.geometry import quat_apply, quat_mul, yaw_quat
+from dextag.kinematics.chain import ArmChain
+from dextag.kinematics.ik import ArmIKConfig, solve_arm
 
 Tensor = torch.Tensor
 
@@ -134,9 +136,6 @@ def arm_joint_offset(arm_q: Tensor, wrist_shift: Tensor, iters: int = 4) -> Tens
     this offset to the arm reference joints of the whole episode (exact at the start frame, first-order
     elsewhere). The palm orientation is held.
     """
-    from dextag.kinematics.ik import ArmIKConfig, solve_arm
-    from dextag.kinematics.chain import ArmChain
-
     if not _ARM_CHAIN:
         _ARM_CHAIN.append(ArmChain.xarm7())
     chain = _ARM_CHAIN[0]

@@ -37,26 +37,33 @@ def eval_env(run: Path, split: str):
     return resolve_factory(cfg.env_factory)(cfg, "eval", ids), cfg
 
 
+def video_references(result, replay, count: int) -> list[int]:
+    """Reference indices to film: first those the policy picks up and the replay does not, then the rest."""
+    def rank(i: int) -> tuple:
+        gained = result.pickup is not None and result.pickup[i] == 1 and (replay is None or replay.pickup[i] != 1)
+        return (not gained, i)
+    return sorted(range(len(result.ids)), key=rank)[:count]
+
+
 def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = True) -> dict:
     """Evaluate the run's last checkpoint on `split`; returns the JSON summary it writes."""
     run = Path(run)
     env, cfg = eval_env(run, split)
     policy, _ = load_policy(run, env, device=cfg.device)
-    hook = None
-    if video > 0:
-        hook = TactileVideo(env, list(range(min(video, env.refs.num_refs))))
-    result = rollout(env, policy, on_step=hook)
+    result = rollout(env, policy)
     out_dir = run / "eval"
     summary = {"run": str(run), "split": split, "task": cfg.task, "variant": cfg.variant, "seed": cfg.seed,
-               "references": len(result.ids), "summary": summarize(result.rows()), "termination": result.termination,
-               "per_reference": result.rows()}
-    summary["pickups"] = result.pickups
-    summary["pickup_references"] = int(np.isfinite(result.pickup).sum())  # references with a pickup phase that lift
+               "references": len(result.ids), "pickups": result.pickups,
+               "pickup_references": int(np.isfinite(result.pickup).sum()),  # references with a pickup that lift
+               "summary": summarize(result.rows()), "termination": result.termination, "per_reference": result.rows()}
+    replay = None
     if floor:  # the open-loop replay of the same references, same loop: the floor a policy must beat
         replay = rollout(env, lambda obs: env.reference_action())
         summary["replay_floor"] = {"summary": summarize(replay.rows()), "pickups": replay.pickups,
                                    "per_reference": replay.rows()}
-    if hook is not None:
+    if video > 0:  # the deterministic policy again, filming the pickups the replay misses first
+        hook = TactileVideo(env, video_references(result, replay, min(video, env.refs.num_refs)))
+        rollout(env, policy, on_step=hook)
         summary["videos"] = [str(p) for p in hook.write(out_dir / "videos", result.ids, fps=1.0 / CONTROL_DT)]
     out_dir.mkdir(parents=True, exist_ok=True)
     floor_mean = summary.get("replay_floor", {}).get("summary", {}).get("completion", {}).get("mean")

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from dextag.constants import TACTILE_COLS, TACTILE_ROWS
+from dextag.tactile import normalize_map
 
 HEIGHT, WIDTH = 240, 320
 MAP_SCALE = HEIGHT // TACTILE_ROWS  # 10 px per taxel -> 240 x 320
@@ -21,8 +22,6 @@ MAP_SCALE = HEIGHT // TACTILE_ROWS  # 10 px per taxel -> 240 x 320
 def map_image(flat_map: torch.Tensor) -> np.ndarray:
     """(768,) N -> (240, 320, 3) uint8: the paper's normalisation N(x), then the inferno colormap."""
     from matplotlib import colormaps
-
-    from dextag.tactile import normalize_map
 
     x = normalize_map(flat_map.reshape(1, TACTILE_ROWS, TACTILE_COLS).float())[0].cpu().numpy()
     rgb = (colormaps["inferno"](x)[..., :3] * 255).astype(np.uint8)

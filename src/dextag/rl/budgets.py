@@ -2,19 +2,15 @@
 
 A budget is a number of env steps (transitions, all envs together). `iterations(budget, num_envs,
 steps_per_env)` turns it into PPO iterations for rsl_rl. `--budget <int>` takes a raw env-step count
-with the `cpu` preset's env count.
+with the `cpu` preset's env layout. The networks and learner come from the preset (`rl.tasks.PRESETS`).
 
-| preset  | env steps   | envs | steps/env | iterations | model | expected wall time |
-|---------|-------------|------|-----------|------------|-------|--------------------|
-| `smoke` | 256         | 16   | 8         | 2          | small | < 1 min anywhere (checks the wiring, learns nothing) |
-| `cpu`   | 245 760     | 128  | 24        | 80         | small | ≤ 1 h on 2 CPU cores: 13-22 min per pen-pickup run on 2026-12-17 (190-380 env steps/s incl. learner, small model, 1 torch thread, 2-3 runs sharing the 2-core box); ~80 steps/s when 5x oversubscribed (BENCHMARKS.md `ppo`); ~30 steps/s with the paper model |
-| `gpu`   | 40 960 000  | 4096 | 24        | 417        | paper | ~1 h on one GPU at ~12k env steps/s (Warp backend; estimate, not measured here) |
-| `paper` | 614 400 000 | 4096 | 24        | 6 250      | paper | the paper: 24 h on one L40S |
-
-The 1-GPU figures are estimates from the paper's 614 M steps / 24 h (no GPU was available to measure);
-the CPU figure is the budget the acceptance run is held to. `model` is the network preset a budget
-uses unless `--model` says otherwise (`rl.config.MODEL_PRESETS`). Short-horizon tasks (`pen-pickup`, …)
-use the same presets.
+| preset  | env steps   | envs | steps/env | iterations | sized for |
+|---------|-------------|------|-----------|------------|-----------|
+| `smoke` | 256         | 16   | 8         | 2          | < 1 min anywhere (checks the wiring, learns nothing) |
+| `demo`  | 491 520     | 512  | 24        | 40         | `make demo` |
+| `cpu`   | 8 011 776   | 1024 | 24        | 326        | <= 1 h on 2 CPU cores with the `cpu` preset's learner (results/README.md: measured rates) |
+| `gpu`   | 40 960 000  | 4096 | 24        | 417        | ~1 h on one GPU (an estimate: no GPU measured yet) |
+| `paper` | 614 400 000 | 4096 | 24        | 6 250      | the paper: 24 h on one L40S |
 """
 
 from __future__ import annotations
@@ -32,7 +28,6 @@ class Budget:
     num_envs: int
     steps_per_env: int
     wall_time: str  # expected, as documented above
-    model: str = "paper"  # default network preset (rl.config.MODEL_PRESETS)
 
     @property
     def iterations(self) -> int:
@@ -57,8 +52,9 @@ def curriculum_schedule(schedule: tuple[tuple[int, float], ...], budget: Budget)
 
 
 BUDGETS: dict[str, Budget] = {
-    "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min", model="small"),
-    "cpu": Budget("cpu", 80 * 128 * 24, 128, 24, "<= 1 h on 2 CPU cores", model="small"),
+    "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min"),
+    "demo": Budget("demo", 40 * 512 * 24, 512, 24, "a few minutes on 2 CPU cores (`make demo`)"),
+    "cpu": Budget("cpu", 326 * 1024 * 24, 1024, 24, "<= 1 h on 2 CPU cores"),
     "gpu": Budget("gpu", 40_960_000, 4096, 24, "~1 h on one GPU"),
     "paper": Budget("paper", 614_400_000, 4096, 24, "~24 h on one L40S"),
 }
@@ -80,4 +76,4 @@ def resolve_budget(spec: str) -> Budget:
     if steps <= 0:
         raise DextagError(f"--budget: expected one of {', '.join(BUDGETS)} or a positive env-step count, found {spec!r}")
     cpu = BUDGETS["cpu"]
-    return Budget(str(steps), steps, cpu.num_envs, cpu.steps_per_env, "see the cpu preset's rate", model=cpu.model)
+    return Budget(str(steps), steps, cpu.num_envs, cpu.steps_per_env, "see the cpu preset's rate")

@@ -91,6 +91,7 @@ class TrainConfig:
     num_envs: int | None = None  # None: the budget's
     steps_per_env: int | None = None  # None: the budget's
     device: str = "cpu"  # cpu (mujoco.batch) | cuda[:i] (MuJoCo Warp on the same MJCF)
+    learner_threads: int = 0  # CPU: torch threads of the PPO update (0: every core; the physics is idle then)
     save_every_s: float = 180.0  # periodic atomic checkpoint interval (wall clock)
     save_every_it: int | None = None  # additionally every N iterations (tests)
     init_from: str | None = None  # run (or checkpoint) whose actor + critic weights start this run; fresh optimiser

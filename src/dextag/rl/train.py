@@ -128,7 +128,8 @@ class TeacherRunner(OnPolicyRunner):
                     collect_time = time.time() - start
                     start = time.time()
                     self.alg.compute_returns(obs)
-                loss = self.alg.update()
+                with learner_threads(cfg.learner_threads, self.device):
+                    loss = self.alg.update()
                 learn_time = time.time() - start
                 self.current_learning_iteration = it
                 with contextlib.redirect_stdout(io.StringIO()):
@@ -178,6 +179,21 @@ class TeacherRunner(OnPolicyRunner):
             return
         append_progress(self.run, {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()},
                         PROGRESS_FIELDS)
+
+
+@contextlib.contextmanager
+def learner_threads(n: int, device) -> None:
+    """Torch intra-op threads for the PPO update on a CPU (0: every core): the physics threads are idle then,
+    while during the rollout the env keeps torch to its own setting (`TrackingEnvConfig.torch_threads`)."""
+    if str(device) != "cpu":
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(n or os.cpu_count() or 1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 @contextlib.contextmanager

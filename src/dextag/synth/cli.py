@@ -15,6 +15,7 @@ from typing import Literal
 
 import tyro
 
+from dextag.errors import DextagError
 from dextag.synth.generate import SynthConfig, synthesize_dataset
 from dextag.utils.atomic import write_text_atomic
 
@@ -50,8 +51,6 @@ class SynthArgs:
 
 def main(argv: list[str]) -> int:
     args = tyro.cli(SynthArgs, args=argv, prog="dextag data synth")
-    from dextag.errors import DextagError
-
     if args.n < 1:
         raise DextagError(f"--n: expected a positive number of demos, found {args.n}")
     if args.demonstrators < 1:
