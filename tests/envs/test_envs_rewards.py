@@ -129,3 +129,20 @@ def test_tool_point_tracks_the_tip_hand_computed():
     turned = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
     assert float(R.tool_point(zero, ident, zero, turned, point)) == pytest.approx(math.exp(-20), rel=1e-4)
     assert R.RewardWeights().tool_point == 0.0  # off in the paper's reward
+
+
+def test_fingertip_tracking_yields_to_the_contact_gate():
+    """`fingertip_pos_on_contact` scales a gated finger's tracking kernel: with 0 a touching finger is pulled by
+    r_prox alone; the term is the mean over the five fingers."""
+    import math
+
+    ref = torch.zeros(1, 5, 3)
+    fp = ref.clone()
+    fp[0, :, 0] = 0.01  # every tip 1 cm off: kernels exp(-k_i * 0.01)
+    k = torch.tensor(R.FINGERTIP_SCALES)
+    full = torch.exp(-k * 0.01)
+    assert R.fingertip_pos(fp, ref).item() == pytest.approx(full.mean().item(), rel=1e-6)
+    w = torch.tensor([[0.0, 1.0, 1.0, 0.5, 1.0]])  # thumb gated with share 0, ring with 0.5
+    expect = (full[1] + full[2] + 0.5 * full[3] + full[4]).item() / 5
+    assert R.fingertip_pos(fp, ref, finger_weights=w).item() == pytest.approx(expect, rel=1e-6)
+    assert math.isclose(R.RewardWeights().fingertip_pos_on_contact, 1.0)  # the paper's reward by default

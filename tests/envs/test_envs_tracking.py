@@ -304,3 +304,25 @@ def test_tool_point_limit_ends_writing_episodes_only(make_env, hold_refs):
     env.refs.phase[:] = PHASES.index("functional")
     env.step(reference_action(env))
     assert env.last_terminations["tool_point"].all()
+
+
+def test_gated_fingers_drop_their_tracking_share(make_env, hold_refs):
+    """With `fingertip_pos_on_contact` 0, a finger whose reference glove map shows contact leaves the fingertip
+    tracking term: the term is the mean of the other four fingers' kernels (the variant's gate: full)."""
+    from dextag.envs import rewards as R
+    from dextag.envs.rewards import RewardWeights
+    from dextag.glove.layout import load_layout
+
+    refs = hold_refs(m=1, length=20)
+    refs.tactile[..., torch.as_tensor(load_layout().fingertip_pixels[0])] = 1.0  # the thumb touches throughout
+    action = lambda env: env.reference_action()  # noqa: E731
+    terms = {}
+    for share in (1.0, 0.0):
+        env = make_env(refs, num_envs=1, mode="eval", rewards=RewardWeights(fingertip_pos_on_contact=share))
+        env.step(action(env))
+        terms[share] = env.last_reward_terms["fingertip_pos"]
+        tg = env._targets(env.refs.frame(env.ref_idx, env.t))
+        kernels = torch.exp(-torch.tensor(R.FINGERTIP_SCALES) * R.fingertip_errors(env.state.fingertip_pos,
+                                                                                 tg["fingertip_world"]))
+    torch.testing.assert_close(terms[0.0], kernels[:, 1:].sum(-1) / 5)
+    assert float(terms[1.0]) > float(terms[0.0])

@@ -21,8 +21,11 @@ wrist (or object) position so that the policy is translation invariant; quaterni
 
 from __future__ import annotations
 
+import torch
+
 from dextag.constants import CRITIC_HISTORY, FUTURE_FRAMES, N_ACTIONS, N_FINGERS, TACTILE_PIXELS
 from dextag.errors import DextagError
+from dextag.geometry import quat_conj, quat_mul
 
 Spec = dict[str, list[tuple[str, tuple[int, ...]]]]
 
@@ -115,3 +118,23 @@ def format_spec(spec: Spec) -> str:
         lines.append(f"{group:<15} {group_shape(spec, group)}")
         lines += [f"    {name:<24} {shape}" for name, shape in terms]
     return "\n".join(lines)
+
+
+def encode_frames(tg: dict, s) -> torch.Tensor:
+    """Augmented reference frames `tg` {field: (N,K,...)} relative to the sim state `s` -> (N,K,56) (REF_FRAME_DIM)."""
+    wp, wq = s.wrist_pos[:, None], s.wrist_quat[:, None]
+    op, oq = s.object_pos[:, None], s.object_quat[:, None]
+    k = tg["joint_pos"].shape[1]
+    return torch.cat([
+        tg["joint_pos"],
+        tg["wrist_pos"] - wp,
+        canonical(quat_mul(tg["wrist_quat"], quat_conj(wq).expand(-1, k, -1))),
+        (tg["fingertip_world"] - wp[:, :, None]).flatten(-2),
+        tg["object_pos"] - op,
+        canonical(quat_mul(tg["object_quat"], quat_conj(oq).expand(-1, k, -1))),
+    ], dim=-1)
+
+
+def canonical(q: torch.Tensor) -> torch.Tensor:
+    """Quaternions with w >= 0 (q and -q are the same rotation; the network sees one of them)."""
+    return torch.where(q[..., :1] < 0, -q, q)

@@ -54,10 +54,13 @@ def fingertip_errors(fp: Tensor, ref: Tensor) -> Tensor:
     return (fp - ref).norm(dim=-1)
 
 
-def fingertip_pos(fp: Tensor, ref: Tensor, scales: tuple[float, ...] = FINGERTIP_SCALES) -> Tensor:
-    """Mean over fingers of exp(-scale_i d_i); fp, ref (N,5,3) m. Returns (N,) in (0, 1]."""
+def fingertip_pos(fp: Tensor, ref: Tensor, scales: tuple[float, ...] = FINGERTIP_SCALES,
+                  finger_weights: Tensor | None = None) -> Tensor:
+    """Mean over fingers of w_i exp(-scale_i d_i); fp, ref (N,5,3) m, `finger_weights` (N,5) (None: all 1).
+    Returns (N,) in [0, 1]."""
     k = torch.as_tensor(scales, dtype=fp.dtype, device=fp.device)
-    return torch.exp(-k * fingertip_errors(fp, ref)).mean(dim=-1)
+    per_finger = torch.exp(-k * fingertip_errors(fp, ref))
+    return (per_finger if finger_weights is None else finger_weights * per_finger).mean(dim=-1)
 
 
 def hand_joints(q: Tensor, ref: Tensor, scale: float = 3.0) -> Tensor:
@@ -180,6 +183,10 @@ class RewardWeights:
     wrist_pos: float = 0.5
     wrist_rot: float = 0.5
     fingertip_pos: float = 1.0
+    # share of a finger's fingertip_pos tracking kept while its contact gate is on (the variant's gate: the glove's
+    # for full / prox_only, geometric for geom_gated; 1 = the paper's): the demo's fingertip positions are noisy,
+    # the gate says the finger touches, so with 0 a touching finger is pulled by r_prox alone
+    fingertip_pos_on_contact: float = 1.0
     hand_joints: float = 0.5
     object_pos: float = 2.0
     object_rot: float = 1.0

@@ -34,11 +34,10 @@ from dextag.envs import rewards as R
 from dextag.envs import terminations as TERM
 from dextag.envs.completion import completion
 from dextag.envs.config import TrackingEnvConfig, residual_scales
-from dextag.envs.obs import HISTORY_STEP_DIM, format_spec, group_shape, obs_spec
+from dextag.envs.obs import HISTORY_STEP_DIM, encode_frames, format_spec, group_shape, obs_spec
 from dextag.envs.reference import ReferenceSet
 from dextag.envs.scene import build_backend, build_tactile_sensor, fingertip_pixel_matrix, functional_point, joint1_pivot
 from dextag.errors import DextagError
-from dextag.geometry import quat_conj, quat_mul
 
 Tensor = torch.Tensor
 ARM = slice(0, N_ARM_JOINTS)
@@ -340,7 +339,7 @@ class TrackingEnv(VecEnv):
         terms = {
             "wrist_pos": R.wrist_pos(s.wrist_pos, tg["wrist_pos"]),
             "wrist_rot": R.wrist_rot(s.wrist_quat, tg["wrist_quat"]),
-            "fingertip_pos": R.fingertip_pos(s.fingertip_pos, tg["fingertip_world"]),
+            "fingertip_pos": R.fingertip_pos(s.fingertip_pos, tg["fingertip_world"], finger_weights=self._tip_weights(tg)),
             "hand_joints": R.hand_joints(s.qpos[:, HAND], tg["joint_pos"][:, HAND]),
             "object_pos": R.object_pos(s.object_pos, tg["object_pos"]),
             "object_rot": R.object_rot(s.object_quat, tg["object_quat"], self.symmetry_axis),
@@ -361,29 +360,24 @@ class TrackingEnv(VecEnv):
         terms["arm_contact"] = R.arm_contact(s.arm_contact_force)
         return terms
 
+    def _tip_weights(self, tg: dict[str, Tensor]) -> Tensor | None:
+        """(N,5) per-finger weights of the fingertip tracking term: `fingertip_pos_on_contact` where the variant's
+        contact gate is on (None: the paper's uniform mean, or a variant without a contact gate)."""
+        share = self.weights.fingertip_pos_on_contact
+        if share == 1.0 or "tactile_prox" not in R.VARIANT_TERMS[self.cfg.variant]:
+            return None
+        gates = R.tactile_gates(self.cfg.variant, tg["tactile"].reshape(-1, 24, 32), tg.get("fingertip_dist"))
+        return torch.where(gates, share, 1.0)
+
     def _push_history(self, s, action: Tensor) -> None:
         step = torch.cat([s.qpos[:, ROBOT], s.qvel[:, ROBOT], action], dim=-1)
         self.history = torch.cat([self.history[:, 1:], torch.nan_to_num(step)[:, None]], dim=1)
-
-    def _encode_frames(self, tg: dict[str, Tensor], s) -> Tensor:
-        """Reference frames (N,K,...) relative to the current state -> (N,K,56) (see envs.obs)."""
-        wp, wq = s.wrist_pos[:, None], s.wrist_quat[:, None]
-        op, oq = s.object_pos[:, None], s.object_quat[:, None]
-        k = tg["joint_pos"].shape[1]
-        return torch.cat([
-            tg["joint_pos"],
-            tg["wrist_pos"] - wp,
-            _canonical(quat_mul(tg["wrist_quat"], quat_conj(wq).expand(-1, k, -1))),
-            (tg["fingertip_world"] - wp[:, :, None]).flatten(-2),
-            tg["object_pos"] - op,
-            _canonical(quat_mul(tg["object_quat"], quat_conj(oq).expand(-1, k, -1))),
-        ], dim=-1)
 
     def _observations(self, s) -> TensorDict:
         n = self.num_envs
         offsets = torch.cat([torch.ones(1, dtype=torch.long, device=self.device), self.future_offsets])
         tg = self._targets(self.refs.window(self.ref_idx, self.t, offsets))
-        frames = self._encode_frames(tg, s)  # (N, 17, 56): next frame + 16 future
+        frames = encode_frames(tg, s)  # (N, 17, 56): next frame + 16 future
         ref_now, future = frames[:, 0], frames[:, 1:]
         q, qd = s.qpos[:, ROBOT], s.qvel[:, ROBOT]
         state = torch.cat([
@@ -441,8 +435,3 @@ class TrackingEnv(VecEnv):
         close = getattr(self.backend, "close", None)
         if close is not None:
             close()
-
-
-def _canonical(q: Tensor) -> Tensor:
-    """Quaternions with w >= 0 (q and -q are the same rotation; the network sees one of them)."""
-    return torch.where(q[..., :1] < 0, -q, q)
