@@ -9,8 +9,9 @@ demos with unreachable or arm-on-the-table frames.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import tyro
 
@@ -26,10 +27,9 @@ class RetargetArgs:
     """dataset to retarget"""
     out: Path
     """output dataset (a copy with the robot joint references)"""
+    cfg: Annotated[RetargetConfig, tyro.conf.arg(name="")] = field(default_factory=RetargetConfig)
     seed: int = 0
     """unused (the solve is deterministic); accepted like every command"""
-    no_scale: bool = False
-    """do not map the human hand size onto the robot's"""
 
 
 def main(argv: list[str]) -> int:
@@ -38,7 +38,7 @@ def main(argv: list[str]) -> int:
         raise DextagError(f"{args.input}: expected a dataset file, found nothing")
     if args.out.resolve() == args.input.resolve():
         raise DextagError(f"{args.out}: expected an output path different from the input")
-    summary = retarget_dataset(args.input, args.out, RetargetConfig(scale_fingertips=not args.no_scale))
+    summary = retarget_dataset(args.input, args.out, args.cfg)
     bad = {k: v["unreachable_frames"] for k, v in summary["demos"].items() if v["unreachable_frames"]}
     print(json.dumps({"out": str(args.out), "demos": len(summary["demos"]),
                       "tip_residual_mean_mm": summary["tip_residual_mean_mm"],
