@@ -79,11 +79,11 @@ def test_bad_configs_are_one_line_errors(tmp_path):
 
 
 def test_adding_a_knob_is_one_field():
-    """A weight added to `RewardWeights` is a flag and reaches every task, preset and baseline unchanged."""
+    """A weight of `RewardWeights` is a flag and reaches every task and preset that does not set it."""
     assert "--env.rewards.tactile-prox" in _flags(TrainConfig)
     from dextag.envs.rewards import RewardWeights
 
-    assert {make_config(t, p).env.rewards.tactile_prox for t in TASKS for p in PRESETS} == {RewardWeights.tactile_prox}
+    assert {make_config(t, p).env.rewards.wrist_pos for t in TASKS for p in PRESETS} == {RewardWeights.wrist_pos}
 
 
 def test_every_committed_run_config_loads():

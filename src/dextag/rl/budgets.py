@@ -7,7 +7,7 @@ with the `cpu` preset's env layout. The networks and learner come from the prese
 | preset  | env steps   | envs | steps/env | iterations | sized for |
 |---------|-------------|------|-----------|------------|-----------|
 | `smoke` | 256         | 16   | 8         | 2          | < 1 min anywhere (checks the wiring, learns nothing) |
-| `demo`  | 491 520     | 512  | 24        | 40         | `make demo` |
+| `demo`  | 786 432     | 1024 | 24        | 32         | `make demo` |
 | `cpu`   | 8 011 776   | 1024 | 24        | 326        | <= 1 h on 2 CPU cores with the `cpu` preset's learner (results/README.md: measured rates) |
 | `gpu`   | 40 960 000  | 4096 | 24        | 417        | ~1 h on one GPU (an estimate: no GPU measured yet) |
 | `paper` | 614 400 000 | 4096 | 24        | 6 250      | the paper: 24 h on one L40S |
@@ -53,7 +53,7 @@ def curriculum_schedule(schedule: tuple[tuple[int, float], ...], budget: Budget)
 
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget("smoke", 2 * 8 * 16, 16, 8, "< 1 min"),
-    "demo": Budget("demo", 40 * 512 * 24, 512, 24, "a few minutes on 2 CPU cores (`make demo`)"),
+    "demo": Budget("demo", 32 * 1024 * 24, 1024, 24, "~6 min on 2 CPU cores (`make demo`)"),
     "cpu": Budget("cpu", 326 * 1024 * 24, 1024, 24, "<= 1 h on 2 CPU cores"),
     "gpu": Budget("gpu", 40_960_000, 4096, 24, "~1 h on one GPU"),
     "paper": Budget("paper", 614_400_000, 4096, 24, "~24 h on one L40S"),

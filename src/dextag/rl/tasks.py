@@ -63,11 +63,14 @@ def paper(cfg: TrainConfig) -> TrainConfig:
 
 def cpu(cfg: TrainConfig) -> TrainConfig:
     """The CPU recipe: residual actions on the reference joints, small correlated exploration noise, no
-    augmentation, small networks whose critic encodes the tactile maps, and a learner sized to 2 cores (2 PPO
-    epochs of 4 minibatches over 1024 envs x 24 steps, every core during the update) at the `cpu` budget.
-    Measured (pen-pickup, paper noise, 1 M env steps at 128 envs): 6/12 pens lifted vs 0/12 for the open-loop
-    replay, where the paper's settings learned no pickup at CPU budgets; the learner's speed: BENCHMARKS.md."""
-    env = dataclasses.replace(cfg.env, action_mode="residual", augment=AugmentConfig().scaled(0.0))
+    augmentation, a stronger tactile-gated pull onto the object (proximity weight 1.0, and a finger the glove says
+    touches no longer tracks the demo's noisy fingertip position), small networks whose critic encodes the tactile
+    maps, and a learner sized to 2 cores (2 PPO epochs of 4 minibatches over 1024 envs x 24 steps, every core
+    during the update) at the `cpu` budget. Measured on pen-pickup at paper noise, 12 references, seed 0
+    (results/paper_noise): at 2 M env steps 7/12 pens lifted with the pull vs 3/12 without it, 0/12 for the
+    open-loop replay; the paper's settings learned no pickup at CPU budgets."""
+    rewards = dataclasses.replace(cfg.env.rewards, tactile_prox=1.0, fingertip_pos_on_contact=0.0)
+    env = dataclasses.replace(cfg.env, action_mode="residual", augment=AugmentConfig().scaled(0.0), rewards=rewards)
     model = dataclasses.replace(MODEL_PRESETS["small"], init_std=0.1, noise_correlation=0.9, critic_tactile_latent=16)
     ppo = dataclasses.replace(cfg.ppo, num_learning_epochs=2, num_mini_batches=4)
     return dataclasses.replace(cfg, budget="cpu", env=env, model=model, ppo=ppo, learner_threads=0)
