@@ -19,6 +19,7 @@ class EvalArgs:
     split: str = "train"  # train | eval | all
     video: int = 0  # videos of the first N references (scene | reference map | simulated map)
     floor: bool = True  # also roll out the open-loop replay of the same references
+    refs: str | None = None  # reference HDF5 instead of the run's (the same references regenerated elsewhere)
     threads: int | None = 1  # torch intra-op threads
 
 
@@ -26,7 +27,7 @@ def main(argv: list[str]) -> int:
     args = tyro.cli(EvalArgs, args=argv)
     if args.threads:
         torch.set_num_threads(args.threads)
-    out = evaluate_run(args.run, args.split, args.video, args.floor)
+    out = evaluate_run(args.run, args.split, args.video, args.floor, args.refs)
     floor = out.get("replay_floor", {})
     line = f"pickups: {out['pickups']} of {out['pickup_references']}; completion {out['summary']['completion']['mean']:.3f}"
     if floor:

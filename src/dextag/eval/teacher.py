@@ -6,6 +6,7 @@ and `RUN/eval/<split>.csv` (one row per reference), and optionally videos under 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -26,11 +27,14 @@ from dextag.utils.atomic import write_text_atomic
 SPLITS = ("train", "eval", "all")
 
 
-def eval_env(run: Path, split: str):
-    """(env in eval mode over the split's references, TrainConfig) of a run."""
+def eval_env(run: Path, split: str, refs: str | None = None):
+    """(env in eval mode over the split's references, TrainConfig) of a run; `refs` instead of the run's file
+    (the same references regenerated elsewhere)."""
     if split not in SPLITS:
         raise DextagError(f"--split: expected one of {', '.join(SPLITS)}, found {split!r}")
     cfg = load_config(Path(run) / CONFIG_FILE)
+    if refs is not None:
+        cfg = dataclasses.replace(cfg, refs=str(refs))
     if split != "all" and cfg.split is None and split == "eval":
         raise DextagError(f"{run}: --split eval needs a run trained with --split FILE, found none")
     ids = None if split == "all" else split_ids(cfg.split, split)
@@ -45,10 +49,10 @@ def video_references(result, replay, count: int) -> list[int]:
     return sorted(range(len(result.ids)), key=rank)[:count]
 
 
-def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = True) -> dict:
+def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = True, refs: str | None = None) -> dict:
     """Evaluate the run's last checkpoint on `split`; returns the JSON summary it writes."""
     run = Path(run)
-    env, cfg = eval_env(run, split)
+    env, cfg = eval_env(run, split, refs)
     policy, _ = load_policy(run, env, device=cfg.device)
     result = rollout(env, policy)
     out_dir = run / "eval"
