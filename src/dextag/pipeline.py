@@ -22,6 +22,16 @@ from dextag.report import write_report
 from dextag.utils.atomic import write_text_atomic
 
 
+# committed pen-pickup teacher (results/paper_noise): 7/12 pens lifted on its own (seed-0) demos at 2 M env steps
+SHIPPED_TEACHERS = {"pen": "results/paper_noise/pen-pickup_s0_2M_pull"}
+
+
+def teacher_init(cfg: "DemoConfig") -> str | None:
+    if cfg.init_from == "auto":
+        return SHIPPED_TEACHERS.get(cfg.object)
+    return None if cfg.init_from == "none" else cfg.init_from
+
+
 @dataclasses.dataclass
 class DemoConfig:
     """The embedded default: small enough for a laptop CPU (≤ 15 min on 2 cores, install included)."""
@@ -41,6 +51,13 @@ class DemoConfig:
     """Task the teacher is trained on; default `<object>-pickup` (the short-horizon pickup task fits a CPU budget)."""
     train_budget: str = "demo"
     """PPO budget: a preset (smoke|demo|cpu|gpu|paper) or env steps (`dextag.rl.budgets`)."""
+    init_from: str = "auto"
+    """The teacher the demo's teacher starts from: `auto` = the committed one of the demo's object
+    (`SHIPPED_TEACHERS`, trained by the command in its folder's README on other demos, seed 0), `none` = from
+    scratch, or a run folder. At the demo's budget, from scratch lifted 1 of 12 pens (replay 0), fine-tuned from
+    the shipped pen teacher 3 of 12 (2026-12-21)."""
+    data_seed: int = 1
+    """Seed of the demo's synthetic demonstrations (not the shipped teacher's seed 0)."""
     preset: str = "cpu"
     """Teacher recipe (`dextag train --preset`): `cpu` (residual actions, correlated exploration, no augmentation)
     is the one measured to learn on a CPU; `paper` is the paper's settings."""
@@ -68,7 +85,7 @@ def stages(cfg: DemoConfig) -> list[Stage]:
     return [
         Stage("synth", "synthetic glove recordings → import → background calibration",
               ["data", "synth", "--object", cfg.object, "--n", s(cfg.n_demos), "--noise", cfg.noise,
-               "--seed", s(cfg.seed), "--out", s(data)] + ([] if cfg.physics else ["--no-physics"]), [s(data)]),
+               "--seed", s(cfg.data_seed), "--out", s(data)] + ([] if cfg.physics else ["--no-physics"]), [s(data)]),
         Stage("validate", "schema validation", ["data", "validate", s(data)], []),
         Stage("inspect", "dataset table", ["data", "inspect", s(data), "--out", s(o / "inspect.md")],
               [s(o / "inspect.md")]),
@@ -83,7 +100,8 @@ def stages(cfg: DemoConfig) -> list[Stage]:
               ["scene", "show", "--object", cfg.object, "--points", "--out", s(o / "scene.png")], [s(o / "scene.png")]),
         Stage("train", "tactile-guided teacher (PPO)",
               ["train", "--task", cfg.train_task or f"{cfg.object}-pickup", "--refs", s(refs), "--preset", cfg.preset,
-               "--budget", cfg.train_budget, "--seed", s(cfg.seed), "--out", s(train), "--quiet"],
+               "--budget", cfg.train_budget, "--seed", s(cfg.seed), "--out", s(train), "--quiet"]
+              + (["--init-from", teacher_init(cfg)] if teacher_init(cfg) else []),
               [s(train)]),
         Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "3"],
               [s(train / "eval")]),

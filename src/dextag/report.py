@@ -100,8 +100,12 @@ def write_report(run: Path, state: dict) -> Path:
     if evals:  # the headline as numbers (`runs/demo/summary.json`)
         write_text_atomic(run / "summary.json", json.dumps(demo_summary(json.loads(evals[0].read_text())), indent=1))
     if table:
+        train = state.get("train", {}).get("command", "")
+        start = (f" The teacher was fine-tuned from the committed teacher `{train.split('--init-from ')[1].split()[0]}`, "
+                 "trained on other demonstrations." if "--init-from " in train else "")
         md += ["", "## Results", "", "Trajectory Completion from frame 0 of every reference (deterministic policy). "
-               "The replay floor commands the retargeted reference joints open loop; a policy must beat it.", ""] + table
+               "The replay floor commands the retargeted reference joints open loop; a policy must beat it." + start,
+               ""] + table
     if (run / "qa" / "report.md").exists():
         md += ["", "Full dataset QA report: [qa/report.md](qa/report.md)."]
     inspect = run / "inspect.md"
