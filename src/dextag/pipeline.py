@@ -54,8 +54,8 @@ class DemoConfig:
     init_from: str = "auto"
     """The teacher the demo's teacher starts from: `auto` = the committed one of the demo's object
     (`SHIPPED_TEACHERS`, trained by the command in its folder's README on other demos, seed 0), `none` = from
-    scratch, or a run folder. At the demo's budget, from scratch lifted 1 of 12 pens (replay 0), fine-tuned from
-    the shipped pen teacher 3 of 12 (2026-12-21)."""
+    scratch, or a run folder (paths relative to the repository root). At the demo's budget, from scratch lifted 1 of
+    12 pens (replay 0), fine-tuned from the shipped pen teacher 3 of 12 (`make demo`, fresh clone, 2026-12-21)."""
     data_seed: int = 1
     """Seed of the demo's synthetic demonstrations (not the shipped teacher's seed 0)."""
     preset: str = "cpu"
