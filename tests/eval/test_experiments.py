@@ -32,6 +32,8 @@ def test_ablation_report_and_resume(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "| Ours (full) |" in report and "| w/o tactile |" in report and "open-loop replay (floor)" in report
     assert "Ordering by completion" in report
+    assert "| Method | Pickups | Comp. (%) |" in report
+    assert "| open-loop replay (floor) | 0 |" in report  # toy paths have no pickup phase: none counted
     with open(out / "ablation.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert sorted((r["variant"], r["seed"]) for r in rows) == [("full", "0"), ("full", "1"), ("no_tactile", "0"),

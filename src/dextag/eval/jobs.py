@@ -55,7 +55,9 @@ def run_job(job: Job, threads: int = 1) -> dict:
     train_s = time.perf_counter() - start
     evals = {split: evaluate_run(run, split) for split in job.eval_splits}
     result = {"name": job.name, "tags": job.tags, "run": str(run), "train_s": train_s,
-              "eval": {s: {"summary": e["summary"], "replay_floor": e.get("replay_floor", {}).get("summary"),
+              "eval": {s: {"summary": e["summary"], "pickups": e.get("pickups"),
+                           "replay_floor": e.get("replay_floor", {}).get("summary"),
+                           "floor_pickups": e.get("replay_floor", {}).get("pickups"),
                            "per_reference": e["per_reference"]} for s, e in evals.items()}}
     write_text_atomic(result_path, json.dumps(result, indent=1) + "\n")
     return result

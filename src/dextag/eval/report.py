@@ -10,7 +10,7 @@ from pathlib import Path
 from dextag.eval.metrics import format_pm, mean_std
 from dextag.utils.atomic import atomic_path, write_text_atomic
 
-ABLATION_FIELDS = ("variant", "seed", "completion", "obj", "hand", "agreement", "train_s", "run")
+ABLATION_FIELDS = ("variant", "seed", "pickups", "completion", "obj", "hand", "agreement", "train_s", "run")
 SPLITS_FIELDS = ("ratio", "split", "train_completion", "eval_completion", "n_train", "n_eval", "train_s", "run")
 
 
@@ -47,22 +47,26 @@ def ablation_rows(results: list[dict]) -> list[dict]:
     rows = []
     for r in results:
         ev = r["eval"]["all"]
-        rows.append({"variant": r["tags"]["variant"], "seed": r["tags"]["seed"], "completion": _mean(ev, "completion"),
+        rows.append({"variant": r["tags"]["variant"], "seed": r["tags"]["seed"], "pickups": ev.get("pickups"),
+                     "completion": _mean(ev, "completion"),
                      "obj": _mean(ev, "obj"), "hand": _mean(ev, "hand"), "agreement": _mean(ev, "agreement"),
                      "train_s": round(r["train_s"], 1), "run": r["run"]})
     return rows
 
 
-def ablation_table(rows: list[dict], labels: dict[str, str], floor: dict | None) -> str:
-    """Markdown: Method | Comp. (%) | Obj. | Hand | Agreement, mean ± std over seeds."""
-    lines = ["| Method | Comp. (%) | Obj. | Hand | Contact agreement | seeds |", "|---|---|---|---|---|---|"]
+def ablation_table(rows: list[dict], labels: dict[str, str], floor: dict | None, floor_pickups=None) -> str:
+    """Markdown: Method | Pickups | Comp. (%) | Obj. | Hand | Agreement, mean ± std over seeds."""
+    lines = ["| Method | Pickups | Comp. (%) | Obj. | Hand | Contact agreement | seeds |", "|---|---|---|---|---|---|---|"]
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant]
-        lines.append(f"| {labels.get(variant, variant)} | {format_pm([r['completion'] for r in mine], 100, 1)} | "
+        picks = [r["pickups"] for r in mine if r.get("pickups") is not None]
+        lines.append(f"| {labels.get(variant, variant)} | {format_pm(picks, 1, 1) if picks else '–'} | "
+                     f"{format_pm([r['completion'] for r in mine], 100, 1)} | "
                      f"{format_pm([r['obj'] for r in mine], 1, 3)} | {format_pm([r['hand'] for r in mine], 1, 3)} | "
                      f"{format_pm([r['agreement'] for r in mine], 1, 3)} | {len(mine)} |")
     if floor:
-        lines.append(f"| open-loop replay (floor) | {100 * floor['completion']['mean']:.1f} | "
+        lines.append(f"| open-loop replay (floor) | {'–' if floor_pickups is None else floor_pickups} | "
+                     f"{100 * floor['completion']['mean']:.1f} | "
                      f"{floor['obj']['mean']:.3f} | {floor['hand']['mean']:.3f} | {floor['agreement']['mean']:.3f} | – |")
     return "\n".join(lines)
 
@@ -145,13 +149,16 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
     rows = ablation_rows(results)
     write_csv(out / "ablation.csv", ABLATION_FIELDS, rows)
     floor = next((r["eval"]["all"].get("replay_floor") for r in results if r["eval"]["all"].get("replay_floor")), None)
+    floor_pickups = next((r["eval"]["all"].get("floor_pickups") for r in results
+                          if r["eval"]["all"].get("floor_pickups") is not None), None)
     plot_ablation(rows, labels, out / "ablation_completion.png")
     plot_learning_curves(results, "variant", labels, out / "ablation_learning_curves.png")
     measured = ordering(rows, paper_order)
     text = "\n\n".join([
         header,
-        ablation_table(rows, labels, floor),
-        "Comp.: Trajectory Completion of every training reference from frame 0, mean over references, then "
+        ablation_table(rows, labels, floor, floor_pickups),
+        "Pickups: references whose object was lifted 3 cm and carried to the end of the pickup phase (`dextag eval`), "
+        "mean ± std over seeds. Comp.: Trajectory Completion of every training reference from frame 0, mean over references, then "
         "mean ± std over seeds. Obj./Hand: average per-step unweighted rewards (object pos + rot; wrist pos + "
         "wrist rot + hand joints). Contact agreement: mean tactile similarity r_tac between simulated and "
         "reference maps over the reference's contact frames (proxy for the paper's grasp-naturalness study).",
