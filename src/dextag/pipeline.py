@@ -101,7 +101,7 @@ def stages(cfg: DemoConfig) -> list[Stage]:
         Stage("train", "tactile-guided teacher (PPO)",
               ["train", "--task", cfg.train_task or f"{cfg.object}-pickup", "--refs", s(refs), "--preset", cfg.preset,
                "--budget", cfg.train_budget, "--seed", s(cfg.seed), "--out", s(train), "--quiet"]
-              + (["--init-from", teacher_init(cfg)] if teacher_init(cfg) else []),
+              + (["--init-from", init] if (init := teacher_init(cfg)) else []),
               [s(train)]),
         Stage("eval", "evaluation vs the open-loop replay floor", ["eval", s(train), "--floor", "--video", "3"],
               [s(train / "eval")]),

@@ -157,16 +157,19 @@ def tactile_terms(
     t_ref: Tensor,
     ref_fingertip_dist: Tensor | None = None,
     layout=None,
+    gates: Tensor | None = None,
 ) -> dict[str, Tensor]:
     """The tactile reward terms a variant uses: `tactile_prox` (N,) in [0,5] and/or `tactile_sim` (N,) in (0,1].
 
-    fingertip_dist (N,5) m signed (sim); t_sim, t_ref (N,24,32) N-like maps. Terms a variant does not
-    use are absent (never computed), so `no_tactile` returns {}.
+    fingertip_dist (N,5) m signed (sim); t_sim, t_ref (N,24,32) N-like maps; `gates` (N,5) the variant's
+    contact gates when the caller has them (`tactile_gates`). Terms a variant does not use are absent (never
+    computed), so `no_tactile` returns {}.
     """
     check_variant(variant)
     terms: dict[str, Tensor] = {}
     if variant in ("full", "prox_only", "geom_gated"):
-        gates = tactile_gates(variant, t_ref, ref_fingertip_dist, layout)
+        if gates is None:
+            gates = tactile_gates(variant, t_ref, ref_fingertip_dist, layout)
         terms["tactile_prox"] = tactile.proximity_reward(fingertip_dist, gates, k=K_PROX)
     if variant in ("full", "sim_only"):
         terms["tactile_sim"] = tactile.similarity_reward(t_sim, t_ref, k=K_TAC)

@@ -336,10 +336,13 @@ class TrackingEnv(VecEnv):
         return torch.nan_to_num(data.map.reshape(-1, TACTILE_PIXELS), nan=0.0, posinf=0.0)
 
     def _reward_terms(self, s, tac: Tensor, tg: dict[str, Tensor], action: Tensor) -> dict[str, Tensor]:
+        t_ref = tg["tactile"].reshape(-1, 24, 32)
+        gates = (R.tactile_gates(self.cfg.variant, t_ref, tg.get("fingertip_dist"))
+                 if "tactile_prox" in R.VARIANT_TERMS[self.cfg.variant] else None)  # the variant's contact gates
         terms = {
             "wrist_pos": R.wrist_pos(s.wrist_pos, tg["wrist_pos"]),
             "wrist_rot": R.wrist_rot(s.wrist_quat, tg["wrist_quat"]),
-            "fingertip_pos": R.fingertip_pos(s.fingertip_pos, tg["fingertip_world"], finger_weights=self._tip_weights(tg)),
+            "fingertip_pos": R.fingertip_pos(s.fingertip_pos, tg["fingertip_world"], finger_weights=self._tip_weights(gates)),
             "hand_joints": R.hand_joints(s.qpos[:, HAND], tg["joint_pos"][:, HAND]),
             "object_pos": R.object_pos(s.object_pos, tg["object_pos"]),
             "object_rot": R.object_rot(s.object_quat, tg["object_quat"], self.symmetry_axis),
@@ -352,22 +355,19 @@ class TrackingEnv(VecEnv):
         if self.weights.tool_point != 0:
             terms["tool_point"] = R.tool_point(s.object_pos, s.object_quat, tg["object_pos"], tg["object_quat"],
                                                self.tool_point)
-        terms.update(R.tactile_terms(self.cfg.variant, s.fingertip_dist, tac.reshape(-1, 24, 32),
-                                     tg["tactile"].reshape(-1, 24, 32), tg.get("fingertip_dist")))
+        terms.update(R.tactile_terms(self.cfg.variant, s.fingertip_dist, tac.reshape(-1, 24, 32), t_ref,
+                                     tg.get("fingertip_dist"), gates=gates))
         terms["action_rate"] = R.action_rate(action, self.last_action)
         terms["joint_vel"] = R.joint_vel(s.qvel[:, ROBOT])
         terms["table_contact"] = R.table_contact(s.table_force)
         terms["arm_contact"] = R.arm_contact(s.arm_contact_force)
         return terms
 
-    def _tip_weights(self, tg: dict[str, Tensor]) -> Tensor | None:
+    def _tip_weights(self, gates: Tensor | None) -> Tensor | None:
         """(N,5) per-finger weights of the fingertip tracking term: `fingertip_pos_on_contact` where the variant's
         contact gate is on (None: the paper's uniform mean, or a variant without a contact gate)."""
         share = self.weights.fingertip_pos_on_contact
-        if share == 1.0 or "tactile_prox" not in R.VARIANT_TERMS[self.cfg.variant]:
-            return None
-        gates = R.tactile_gates(self.cfg.variant, tg["tactile"].reshape(-1, 24, 32), tg.get("fingertip_dist"))
-        return torch.where(gates, share, 1.0)
+        return None if share == 1.0 or gates is None else torch.where(gates, share, 1.0)
 
     def _push_history(self, s, action: Tensor) -> None:
         step = torch.cat([s.qpos[:, ROBOT], s.qvel[:, ROBOT], action], dim=-1)

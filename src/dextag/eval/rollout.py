@@ -22,7 +22,6 @@ from dextag.envs.rewards import obj_hand_aggregates
 
 from dextag.constants import LIFT_HEIGHT
 from dextag.envs.reference import PICKUP_PHASES
-from dextag.envs.scene import fingertip_pixel_matrix
 from dextag.errors import DextagError
 
 Tensor = torch.Tensor
@@ -78,7 +77,6 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
     sums = {k: torch.zeros(n, dtype=torch.float64) for k in ("Obj", "Hand", "agree", "steps", "contact")}
     lift = torch.zeros(n, dtype=torch.float64)
     tip_sum, tip_count = torch.zeros(n, 5, dtype=torch.float64), torch.zeros(n, 5, dtype=torch.float64)
-    tip_pixels = fingertip_pixel_matrix(env.tactile_map.device)
     comp = torch.full((n,), math.nan, dtype=torch.float64)
     reasons: dict[str, int] = {}
     ended_by = ["end"] * m
@@ -102,7 +100,7 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
                 sums["agree"] += torch.where(contact, sim.double().cpu(), 0.0)
                 sums["contact"] += contact.double()
                 lift = torch.maximum(lift, torch.where(cont, env.state.object_pos[:, 2].double().cpu() - z0, 0.0))
-                touching = ((ref_map @ tip_pixels.T) > 0).cpu() & cont[:, None]  # (N,5): the glove's finger gates
+                touching = tactile.fingertip_gates(ref_map).cpu() & cont[:, None]  # (N,5): the glove's finger gates
                 tip_sum += torch.where(touching, env.state.fingertip_dist.double().cpu(), 0.0)
                 tip_count += touching.double()
             why: dict[int, list[str]] = {}

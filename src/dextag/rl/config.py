@@ -13,6 +13,7 @@ from pathlib import Path
 
 from dextag.envs.augment import AugmentConfig
 from dextag.envs.obs import critic_has_t_ref, obs_spec
+from dextag.envs.reference import PICKUP_PHASES
 from dextag.envs.config import TrackingEnvConfig
 from dextag.errors import DextagError
 from dextag.rl.budgets import Budget, resolve_budget
@@ -65,12 +66,6 @@ MODEL_PRESETS: dict[str, ModelConfig] = {
     "small": ModelConfig(actor_hidden=(128, 128), critic_hidden=(128, 128), tactile_hidden=64, tactile_latent=16,
                          tcn_channels=16, tcn_latent=32),  # wiring tests and smoke runs
 }
-
-
-def model_preset(name: str) -> ModelConfig:
-    if name not in MODEL_PRESETS:
-        raise DextagError(f"--model: expected one of {', '.join(MODEL_PRESETS)}, found {name!r}")
-    return dataclasses.replace(MODEL_PRESETS[name])
 
 
 def train_env_config() -> TrackingEnvConfig:
@@ -158,7 +153,7 @@ def _from_v1(flat: dict, where: str) -> TrainConfig:
     flat.pop("bank_fraction", None)
     task = flat.get("task", "pen")
     env["object"] = task.removesuffix("-pickup")
-    env["phases"] = ["approach", "pickup"] if task.endswith("-pickup") else []
+    env["phases"] = list(PICKUP_PHASES) if task.endswith("-pickup") else []
     if "augment_scale" in flat:
         env["augment"] = to_dict(AugmentConfig().scaled(float(flat.pop("augment_scale"))))
     return from_dict(TrainConfig, {**flat, **tree}, where)

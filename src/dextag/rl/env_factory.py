@@ -16,9 +16,9 @@ from dextag.envs.terminations import TerminationLimits
 from dextag.envs.tracking import TrackingEnv
 from dextag.errors import DextagError
 from dextag.rl.budgets import curriculum_schedule
-from dextag.rl.config import TrainConfig
+from dextag.rl.config import ENV_CLASSES, TrainConfig
 
-ENV_CLASSES = {"tracking": TrackingEnv, "maniptrans": ManipTransEnv}
+ENV_CLASS = dict(zip(ENV_CLASSES, (TrackingEnv, ManipTransEnv), strict=True))  # `TrainConfig.env_class` -> class
 
 
 def make_env(cfg: TrainConfig, mode: str, ids: list[str] | None, num_envs: int | None = None, student: bool = False,
@@ -44,4 +44,4 @@ def make_env(cfg: TrainConfig, mode: str, ids: list[str] | None, num_envs: int |
         # one backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch
         backend="warp" if str(cfg.device).startswith("cuda") else "cpu",
         action_mode="absolute" if student else cfg.env.action_mode)
-    return ENV_CLASSES[cfg.env_class](env_cfg, refs)
+    return ENV_CLASS[cfg.env_class](env_cfg, refs)

@@ -20,6 +20,7 @@ import os
 import random
 import signal
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -182,7 +183,7 @@ class TeacherRunner(OnPolicyRunner):
 
 
 @contextlib.contextmanager
-def learner_threads(n: int, device) -> None:
+def learner_threads(n: int, device) -> Iterator[None]:
     """Torch intra-op threads for the PPO update on a CPU (0: every core): the physics threads are idle then,
     while during the rollout the env keeps torch to its own setting (`TrackingEnvConfig.torch_threads`)."""
     if str(device) != "cpu":
