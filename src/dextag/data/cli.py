@@ -98,6 +98,10 @@ class Import:
     """calibration recordings: the background from these"""
     catalogue: str | None = None
     """object catalogue JSON (default: builtin objects)"""
+    object_poses: tuple[str, ...] = ()
+    """FoundationPose ob_in_cam directories, one per recording: they replace its object stream (docs/deployment.md)"""
+    camera_calibration: str | None = None
+    """the pose camera's extrinsics (parent `world`) for --object-poses"""
     seed: int = 0
     """unused (import is deterministic); accepted for uniformity"""
 
@@ -113,8 +117,14 @@ class Import:
         if self.calibration:
             bg = make_background(calibration_maps(self.calibration), layout.valid)
         report: list[str] = []
-        demos = [d for rec in tqdm(self.recordings, desc="import", unit="rec", disable=len(self.recordings) < 4)
-                 for d in import_recording(rec, cfg, bg, self.format, layout, report)]
+        if self.object_poses:
+            from dextag.data.importers.foundationpose import import_with_poses  # torch
+
+            demos = import_with_poses(self.recordings, self.object_poses, self.camera_calibration, cfg, bg,
+                                      self.format, layout, report)
+        else:
+            demos = [d for rec in tqdm(self.recordings, desc="import", unit="rec", disable=len(self.recordings) < 4)
+                     for d in import_recording(rec, cfg, bg, self.format, layout, report)]
         catalogue = load_catalogue(self.catalogue) if self.catalogue else None
         if self.append:
             append_demos(self.out, demos, catalogue=catalogue, background=bg)
