@@ -1,0 +1,79 @@
+"""Intel RealSense depth frames (`pyrealsense2`, the `robot` extra), live or played back from a `.bag` recording.
+
+`RealSenseSource(serial | bag, width, height, fps)` starts a pipeline with a z16 depth stream; `latest()` returns
+the newest `DepthFrame` (non-blocking `poll_for_frames`; the previous frame until a new one arrives, so the loop's
+age check sees a stalled camera) with the stream's intrinsics and the sensor's depth scale. Time stamps: a frame
+stamped in the host-synchronised domains (`global_time`, `system_time`, ms since the epoch) is put on the loop
+clock as `clock() - (wall() - stamp)`; other domains (a bag's, the hardware clock) by arrival time.
+`pyrealsense2` is imported only here, on construction (a missing package: one line, exit 2). Depth streams
+with lens distortion are refused: dextag deprojects with a plain pinhole (RealSense D4xx depth has none).
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from dextag.errors import DextagError
+from dextag.sensors.depth import DepthFrame, Intrinsics
+
+
+def import_pyrealsense2() -> Any:
+    try:
+        return importlib.import_module("pyrealsense2")
+    except ImportError as err:
+        raise DextagError(f"realsense:pyrealsense2: expected the 'pyrealsense2' package (pip install "
+                          f"'dextag[robot]'), found it missing ({err})") from None
+
+
+class RealSenseSource:
+    def __init__(self, serial: str | None = None, bag: Path | None = None, width: int = 640, height: int = 480,
+                 fps: int = 30, rs: Any = None, clock: Callable[[], float] = time.monotonic,
+                 wall: Callable[[], float] = time.time):
+        self.rs = rs or import_pyrealsense2()
+        self.clock, self.wall = clock, wall
+        self.pipeline = self.rs.pipeline()
+        config = self.rs.config()
+        if bag is not None:
+            if not Path(bag).is_file():
+                raise DextagError(f"{bag}: expected a RealSense .bag recording, found no file")
+            config.enable_device_from_file(str(bag), repeat_playback=False)
+        else:
+            if serial:
+                config.enable_device(serial)
+            config.enable_stream(self.rs.stream.depth, width, height, self.rs.format.z16, fps)
+        try:
+            profile = self.pipeline.start(config)
+        except RuntimeError as err:
+            raise DextagError(f"realsense:{bag or serial or 'camera'}: expected a depth stream, found "
+                              f"{str(err)[:80]}") from None
+        self.depth_scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
+        k = profile.get_stream(self.rs.stream.depth).as_video_stream_profile().get_intrinsics()
+        if any(abs(c) > 1e-6 for c in k.coeffs):
+            raise DextagError(f"realsense:intrinsics: expected an undistorted depth stream, found {k.model} "
+                              f"coefficients {list(k.coeffs)}")
+        self.intrinsics = Intrinsics(int(k.width), int(k.height), float(k.fx), float(k.fy), float(k.ppx),
+                                     float(k.ppy))
+        self.last: DepthFrame | None = None
+
+    def _stamp(self, frame) -> float:
+        domain = frame.get_frame_timestamp_domain()
+        if domain in (self.rs.timestamp_domain.global_time, self.rs.timestamp_domain.system_time):
+            return self.clock() - max(0.0, self.wall() - 1e-3 * frame.get_timestamp())
+        return self.clock()
+
+    def latest(self) -> DepthFrame | None:
+        frames = self.pipeline.poll_for_frames()
+        if frames:
+            depth = frames.get_depth_frame()
+            if depth:
+                self.last = DepthFrame(np.asanyarray(depth.get_data()).copy(), self.depth_scale, self.intrinsics,
+                                       self._stamp(depth))
+        return self.last
+
+    def close(self) -> None:
+        self.pipeline.stop()
