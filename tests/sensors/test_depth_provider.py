@@ -1,6 +1,8 @@
 """The real-camera path (`sensors.depth`) on depth frames dextag renders from its own simulation at a real
 camera's intrinsics (`sensors.sim_depth`): the cloud the student gets must match the simulated wrist camera's."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -109,3 +111,37 @@ def test_a_frame_that_does_not_match_its_intrinsics_is_refused():
     frame = DepthFrame(np.zeros((10, 10), np.uint16), 1e-3, REAL, 0.0)
     with pytest.raises(DextagError, match="expected shape"):
         DepthToCloud(WristCameraConfig())(frame, np.eye(4))
+
+
+def test_a_rendered_sequence_played_back_through_pyrealsense2_gives_the_same_clouds(sequence, tmp_path):
+    """Rendered frames -> a RealSense recording (software device) -> pyrealsense2 playback -> the clouds."""
+    pytest.importorskip("pyrealsense2")
+    import time
+
+    from dextag.sensors.realsense import RealSenseSource, record_depth_frames
+
+    model, states = sequence
+    cfg = WristCameraConfig(**QUIET)
+    body = model.body(PALM_BODY).id
+    poses = [pose_matrix(d.xpos[body], d.xquat[body]) @ trained_camera_in_palm(cfg) for d in states]
+    frames = [render_depth(model, d, REAL, T, depth_scale=1e-4) for d, T in zip(states, poses)]
+    path = record_depth_frames(tmp_path / "rendered.db3", frames, fps=30)
+    source = RealSenseSource(bag=path)
+    try:
+        # the recording keeps float32 intrinsics and depth units
+        assert dataclasses.astuple(source.intrinsics) == pytest.approx(dataclasses.astuple(REAL), abs=1e-4)
+        assert source.depth_scale == pytest.approx(1e-4)
+        played, deadline = [], time.monotonic() + 10.0
+        while len(played) < len(frames) and time.monotonic() < deadline:
+            f = source.latest()
+            if f is not None and (not played or f is not played[-1]):
+                played.append(f)
+            time.sleep(0.002)
+    finally:
+        source.close()
+    assert len(played) == len(frames)
+    for f, want, T in zip(played, frames, poses):
+        np.testing.assert_array_equal(f.depth, want.depth)  # bit-exact through the recording
+        a, _ = DepthToCloud(cfg, seed=3)(f, T)
+        b, _ = DepthToCloud(cfg, seed=3)(want, T)
+        np.testing.assert_allclose(a, b, atol=1e-6)  # float32 intrinsics: the same nearest pixels

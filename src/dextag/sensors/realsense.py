@@ -7,6 +7,10 @@ stamped in the host-synchronised domains (`global_time`, `system_time`, ms since
 clock as `clock() - (wall() - stamp)`; other domains (a bag's, the hardware clock) by arrival time.
 `pyrealsense2` is imported only here, on construction (a missing package: one line, exit 2). Depth streams
 with lens distortion are refused: dextag deprojects with a plain pinhole (RealSense D4xx depth has none).
+
+`record_depth_frames(path, frames)` writes `DepthFrame`s as a RealSense recording through a `software_device`
+and `rs.recorder` (librealsense 2.57+ records ROS 2 `.db3`; it plays both `.db3` and the older `.bag`): a
+rendered sequence then plays back through the same pyrealsense2 pipeline as a camera's recording.
 """
 
 from __future__ import annotations
@@ -77,3 +81,34 @@ class RealSenseSource:
 
     def close(self) -> None:
         self.pipeline.stop()
+
+
+def record_depth_frames(path: Path, frames: list[DepthFrame], fps: int = 30, rs: Any = None) -> Path:
+    """Write same-sized depth frames as a RealSense recording (`.db3`), frame k stamped k/fps s (in real time)."""
+    rs = rs or import_pyrealsense2()
+    k = frames[0].intrinsics
+    device = rs.software_device()
+    sensor = device.add_sensor("Depth")
+    intr = rs.intrinsics()
+    intr.width, intr.height, intr.fx, intr.fy, intr.ppx, intr.ppy = k.width, k.height, k.fx, k.fy, k.ppx, k.ppy
+    intr.model, intr.coeffs = rs.distortion.none, [0.0] * 5
+    stream = rs.video_stream()
+    stream.type, stream.index, stream.uid, stream.width, stream.height = rs.stream.depth, 0, 0, k.width, k.height
+    stream.fps, stream.bpp, stream.fmt, stream.intrinsics = fps, 2, rs.format.z16, intr
+    profile = sensor.add_video_stream(stream)
+    sensor.add_read_only_option(rs.option.depth_units, float(frames[0].depth_scale))
+    recorder = rs.recorder(str(path), device)
+    queue = rs.frame_queue(len(frames) + 1)
+    sensor.open(profile)
+    sensor.start(queue)
+    for n, frame in enumerate(frames):
+        sw = rs.software_video_frame()
+        sw.pixels, sw.bpp, sw.stride = np.ascontiguousarray(frame.depth, np.uint16), 2, 2 * k.width
+        sw.timestamp, sw.domain, sw.frame_number = 1e3 * n / fps, rs.timestamp_domain.hardware_clock, n
+        sw.profile = profile.as_video_stream_profile()
+        sensor.on_video_frame(sw)
+        time.sleep(1.0 / fps)  # the recorder drops frames fed faster than the stream's rate
+    sensor.stop()
+    sensor.close()
+    del recorder  # the recording is written when the recorder goes
+    return Path(path)
