@@ -10,6 +10,7 @@ from pathlib import Path
 import h5py
 
 from dextag.errors import DextagError
+from dextag.utils.memory_budget import check_allocation
 
 H5_ERRORS = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, AttributeError)
 
@@ -36,3 +37,17 @@ def open_h5(path: str | Path) -> h5py.File:
         detail = (str(err).splitlines() or [type(err).__name__])[0].replace("Unable to synchronously open file", "")
         raise DextagError(f"{path}: expected a readable HDF5 file, found a damaged or truncated one "
                           f"[{detail.strip(' ()')[:60]}]") from None
+
+
+def declared_bytes(obj) -> int:
+    """Bytes that reading an h5py dataset (or every dataset of a group, recursively) would allocate."""
+    if isinstance(obj, h5py.Dataset):
+        return int(obj.size) * obj.dtype.itemsize
+    if isinstance(obj, h5py.Group):
+        return sum(declared_bytes(obj[k]) for k in obj.keys())
+    return 0
+
+
+def check_declared(obj, where: str) -> None:
+    """`DextagError` when the dataset(s) of `obj` declare more data than the memory budget, before any read."""
+    check_allocation(declared_bytes(obj), where, "declared datasets")

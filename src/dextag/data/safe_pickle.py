@@ -32,6 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from dextag.errors import DextagError
+from dextag.utils.memory_budget import human, memory_budget
 
 
 # torch's legacy storage format (what `torch.storage._load_from_bytes` reads): five pickles (magic number,
@@ -97,19 +98,73 @@ def _storage_from_bytes(data: bytes) -> _Storage:
 
 
 def _tensor_as_numpy(storage, storage_offset, size, stride, requires_grad=False, backward_hooks=None, *rest):
-    """Stand-in for `torch._utils._rebuild_tensor_v2`: the strided view of the storage, as a numpy array."""
+    """Stand-in for `torch._utils._rebuild_tensor_v2`: the strided view of the storage, as a numpy array.
+
+    The view must lie inside the storage and must not overlap itself (stride 0 or interleaved strides would make
+    the copy larger than the file: a few hundred bytes could declare gigabytes)."""
     if not isinstance(storage, _Storage):
         raise pickle.UnpicklingError(f"tensor storage of type {type(storage).__name__}")
     if backward_hooks:
         raise pickle.UnpicklingError("tensor with backward hooks")
     size, stride, offset = tuple(int(s) for s in size), tuple(int(s) for s in stride), int(storage_offset)
     data = storage.data
-    if size and min(size) > 0:
+    if len(size) != len(stride) or min(size, default=0) < 0 or offset < 0:
+        raise pickle.UnpicklingError(f"tensor view size {size} stride {stride} offset {offset}")
+    numel = int(np.prod(size, dtype=np.int64)) if size else 1
+    if numel > 0:
+        if min(stride, default=1) < 0:
+            raise pickle.UnpicklingError("tensor view with a negative stride")
         last = offset + sum((n - 1) * st for n, st in zip(size, stride))
-        if offset < 0 or min(stride) < 0 or last >= len(data):
+        if last >= len(data):  # 0-d tensors included: their one element is data[offset]
             raise pickle.UnpicklingError("tensor view outside its storage")
+        extent = 1  # no overlap: each dim's stride at least the extent of the faster dims (size-1 dims free)
+        for n, st in sorted(((n, st) for n, st in zip(size, stride) if n > 1), key=lambda x: x[1]):
+            if st < extent:
+                raise pickle.UnpicklingError(f"tensor view overlapping itself (size {size}, stride {stride})")
+            extent = st * n
     flat = data[offset:]
     return np.lib.stride_tricks.as_strided(flat, size, [st * data.itemsize for st in stride]).copy()
+
+
+MAX_ELEMENTS = 1_000_000
+"""Most elements a `set`/`frozenset`/`bytearray`/`range` of a pickle may hold (the constructor's argument can
+be tiny while the result is not: `frozenset(range(3e7))` is 66 bytes)."""
+
+
+def _bounded(make: Callable[..., Any]) -> Callable[..., Any]:
+    def build(*args):
+        arg = args[0] if args else None
+        if make is range:
+            n = len(range(*args))
+        elif isinstance(arg, range) or (isinstance(arg, int) and not isinstance(arg, bool)):
+            n = len(arg) if isinstance(arg, range) else arg  # bytearray(n): n zero bytes
+        else:
+            n = 0  # an iterable the pickle itself holds: bounded by the file's size
+        if n > MAX_ELEMENTS:
+            raise pickle.UnpicklingError(f"{make.__name__} of {n} elements (at most {MAX_ELEMENTS})")
+        return make(*args)
+    build.__name__ = make.__name__
+    return build
+
+
+def _bounded_array(make: Callable[..., Any]) -> Callable[..., Any]:
+    """numpy's `_reconstruct(cls, shape, dtype)` allocates the declared shape: check it against the budget."""
+    def build(*args, **kwargs):
+        shape, dtype = _shape_dtype(make, args, kwargs)
+        try:
+            dims = (int(shape),) if np.ndim(shape) == 0 else tuple(int(d) for d in shape)
+            nbytes = float(np.prod([float(d) for d in dims])) * np.dtype(dtype if dtype is not None else float).itemsize
+        except (TypeError, ValueError) as err:
+            raise pickle.UnpicklingError(f"array of shape {shape!r:.40} dtype {dtype!r:.40}: {err}") from None
+        if nbytes > memory_budget():
+            raise pickle.UnpicklingError(f"array of shape {dims} ({human(nbytes)}, over the memory budget "
+                                         f"{human(memory_budget())})")
+        return make(*args, **kwargs)
+    return build
+
+
+def _shape_dtype(make, args, kwargs):
+    return (args[1] if len(args) > 1 else ()), (args[2] if len(args) > 2 else None)  # _reconstruct(cls, shape, dtype)
 
 
 def _numpy_globals() -> dict[tuple[str, str], Callable[..., Any]]:
@@ -126,6 +181,7 @@ def _numpy_globals() -> dict[tuple[str, str], Callable[..., Any]]:
                 continue
         else:
             continue
+        func = _bounded_array(func) if name == "_reconstruct" else func
         table[(f"numpy._core.{sub}", name)] = table[(f"numpy.core.{sub}", name)] = func
     return table
 
@@ -134,8 +190,9 @@ def _allowed_globals() -> dict[tuple[str, str], Callable[..., Any]]:
     import _codecs
     import collections
 
-    table = {("builtins", n): getattr(__import__("builtins"), n)
-             for n in ("set", "frozenset", "complex", "bytearray", "slice", "range")}
+    table = {("builtins", n): getattr(__import__("builtins"), n) for n in ("complex", "slice")}
+    table.update({("builtins", n): _bounded(getattr(__import__("builtins"), n))
+                  for n in ("set", "frozenset", "bytearray", "range")})
     table[("collections", "OrderedDict")] = collections.OrderedDict
     table[("_codecs", "encode")] = _codecs.encode
     table.update(_numpy_globals())

@@ -17,8 +17,8 @@ import numpy as np
 
 from dextag.data.catalogue import check_catalogue, default_catalogue
 from dextag.data.demo import FIELDS, SCHEMA_VERSION, UNITS, Demo
-from dextag.data.h5 import H5_ERRORS, open_h5, read_attrs
-from dextag.data.validate import FORMAT, check_background, check_demo, short
+from dextag.data.h5 import H5_ERRORS, check_declared, open_h5, read_attrs
+from dextag.data.validate import FORMAT, check_background, check_demo, extras_problems, short
 from dextag.errors import DextagError, ValidationError
 from dextag.glove.layout import GloveLayout, load_layout
 from dextag.utils.atomic import atomic_path
@@ -48,6 +48,15 @@ def _demo_attrs(demo: Demo) -> dict:
     fps = float(demo.fps) if isinstance(demo.fps, (int, float, np.number)) else demo.fps  # a bad one is reported
     return {"object": demo.object, "source": demo.source, "fps": fps, "schema_version": SCHEMA_VERSION,
             "units": json.dumps(UNITS)}
+
+
+def check_demos(demos: list[Demo], catalogue: dict | None, where: str, layout: GloveLayout | None = None) -> list[str]:
+    """Every problem the writer would find in `demos` (named `where`, e.g. the recording they came from)."""
+    layout = layout or load_layout()
+    if catalogue is None:
+        catalogue = default_catalogue((d.object for d in demos if isinstance(d.object, str) and d.object),
+                                      f"{where}:/catalogue")
+    return _check_demos(demos, dict(catalogue), layout, where)
 
 
 def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where: str, taken=()) -> list[str]:
@@ -98,21 +107,23 @@ def _write_calibration(f: h5py.File, background, calibration: dict | None) -> No
 
 def write_dataset(path: str | Path, demos: Iterable[Demo], background: np.ndarray | None = None,
                   catalogue: dict | None = None, calibration: dict | None = None,
-                  layout: GloveLayout | None = None) -> Path:
+                  layout: GloveLayout | None = None, source: str | Path | None = None) -> Path:
     """Write a new dataset file atomically. `catalogue` None = builtin entries for the demos' objects.
 
     `background` (24,32) float32; `calibration` extra items (arrays -> datasets, scalars -> attributes).
-    Raises `ValidationError` (every problem) before anything is written.
+    Raises `ValidationError` (every problem) before anything is written; the problems name `source` (the input
+    the demos came from) when given, else `path`.
     """
     path, demos, layout = Path(path), list(demos), layout or load_layout()
+    where = str(source or path)
     if catalogue is None:
         catalogue = default_catalogue((d.object for d in demos if isinstance(d.object, str) and d.object),
-                                      f"{path}:/catalogue")
+                                      f"{where}:/catalogue")
     catalogue = dict(catalogue)
-    problems = check_catalogue(catalogue, f"{path}:/catalogue")
-    problems += _check_demos(demos, catalogue, layout, str(path))
+    problems = check_catalogue(catalogue, f"{where}:/catalogue")
+    problems += _check_demos(demos, catalogue, layout, where)
     if background is not None:
-        problems += check_background(np.asarray(background), f"{path}:/calibration/background", layout)
+        problems += check_background(np.asarray(background), f"{where}:/calibration/background", layout)
     if problems:
         raise ValidationError(problems)
     with atomic_path(path, suffix=".h5") as tmp:
@@ -126,17 +137,20 @@ def write_dataset(path: str | Path, demos: Iterable[Demo], background: np.ndarra
 
 
 def append_demos(path: str | Path, demos: Iterable[Demo], catalogue: dict | None = None,
-                 background: np.ndarray | None = None, calibration: dict | None = None) -> Path:
-    """Add demos (and catalogue entries / a new background) to an existing dataset, atomically."""
+                 background: np.ndarray | None = None, calibration: dict | None = None,
+                 source: str | Path | None = None) -> Path:
+    """Add demos (and catalogue entries / a new background) to an existing dataset, atomically. Problems of the
+    new demos name `source` when given."""
     path, demos, layout = Path(path), list(demos), load_layout()
+    where = str(source or path)
     ds = open_dataset(path)
     merged = dict(ds.catalogue)
     new_objects = {d.object for d in demos if isinstance(d.object, str) and d.object and d.object not in ds.catalogue}
     merged.update(catalogue if catalogue is not None else default_catalogue(new_objects, f"{path}:/catalogue"))
     problems = check_catalogue(merged, f"{path}:/catalogue")
-    problems += _check_demos(demos, merged, layout, str(path), taken=ds.demo_ids)
+    problems += _check_demos(demos, merged, layout, where, taken=ds.demo_ids)
     if background is not None:
-        problems += check_background(np.asarray(background), f"{path}:/calibration/background", layout)
+        problems += check_background(np.asarray(background), f"{where}:/calibration/background", layout)
     if problems:
         raise ValidationError(problems)
     with atomic_path(path, suffix=".h5") as tmp:
@@ -166,9 +180,16 @@ class Dataset:
                 self._info = {i: {**read_attrs(f["demos"][i]), "num_frames": int(f["demos"][i]["t"].shape[0])}
                               for i in self.demo_ids}
                 cal = f.get("calibration")
-                self.background: np.ndarray | None = np.asarray(cal["background"][()]) if cal is not None and "background" in cal else None
+                self.background: np.ndarray | None = None
+                if cal is not None and "background" in cal:
+                    check_declared(cal["background"], f"{self.path}:/calibration/background")
+                    self.background = np.asarray(cal["background"][()])
+                    _raise_first(check_background(self.background, f"{self.path}:/calibration/background"),
+                                 self.path)
                 self.calibration: dict = read_attrs(cal) if cal is not None else {}
-            except H5_ERRORS + (json.JSONDecodeError,) as err:
+                if not isinstance(self.catalogue, dict):
+                    raise DextagError(f"{self.path}:/@catalogue: expected a JSON object, found {type(self.catalogue).__name__}")
+            except H5_ERRORS + (json.JSONDecodeError, RecursionError) as err:
                 raise DextagError(f"{self.path}: expected a readable dataset, found damaged data ({type(err).__name__}); "
                                   f"run `dextag data validate {self.path}`") from None
 
@@ -192,19 +213,35 @@ class Dataset:
             raise DextagError(f"{self.path}:{demo_id}: expected a demo id of this file ({shown}), found none")
 
     def load(self, demo_id: str) -> Demo:
-        """Read one demo (all arrays into memory)."""
+        """Read one demo (all arrays into memory), checked against the schema: a bad file raises
+        `ValidationError` naming it, never a traceback further down."""
         self._require(demo_id)
+        where = f"{self.path}:{demo_id}"
         with open_h5(self.path) as f:
             try:
                 g = f["demos"][demo_id]
-                arrays = {name: (g[name][()] if name in g else None) for name in FIELDS}
+                if not isinstance(g, h5py.Group):
+                    raise DextagError(f"{where}: expected a demo group, found a {type(g).__name__}")
+                check_declared(g, where)
+                _raise_first(extras_problems(g, where), self.path)
+                arrays = {name: (g[name][()] if isinstance(g.get(name), h5py.Dataset) else g.get(name))
+                          for name in FIELDS if name in g}
                 extras = {k: g["extras"][k][()] for k in g["extras"]} if "extras" in g else {}
                 attrs = read_attrs(g)
+                _raise_first(check_demo(arrays, attrs, where, catalogue=self.catalogue), self.path)
+                arrays = {name: arrays.get(name) for name in FIELDS}
                 return Demo(demo_id=demo_id, object=str(attrs["object"]), fps=float(attrs["fps"]),
                             source=str(attrs.get("source", "unknown")), extras=extras, **arrays)
             except H5_ERRORS as err:
                 raise DextagError(f"{self.path}:{demo_id}: expected a readable demo, found damaged data "
                                   f"({type(err).__name__}); run `dextag data validate {self.path}`") from None
+
+
+def _raise_first(problems: list[str], path: Path) -> None:
+    """One line for a file that breaks the schema: the first problem, and how to list them all."""
+    if problems:
+        more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+        raise DextagError(f"{problems[0]}{more}; run `dextag data validate {path}`")
 
 
 def open_dataset(path: str | Path) -> Dataset:

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from dextag import geometry
+from dextag.errors import DextagError
 
 
 @dataclass(frozen=True)
@@ -96,3 +97,60 @@ def filled(b: Bracket, t_src: np.ndarray) -> np.ndarray:
         return np.zeros(len(b.span), bool)
     period = float(np.median(np.diff(t_src)))
     return b.covered & (b.span > 1.5 * period)
+
+
+def check_monotonic(t: np.ndarray, where: str) -> None:
+    """`DextagError` (one line) when a device clock runs backwards: stamps must not decrease in file order
+    (equal stamps are allowed; the last sample of a stamp is kept)."""
+    t = np.asarray(t, np.float64)
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        k = int(back[0])
+        raise DextagError(f"{where}: expected stamps that never decrease (a monotonic device clock), found "
+                          f"{t[k + 1]:.6g} s after {t[k]:.6g} s at sample {k + 1} ({back.size} such jumps back)")
+
+
+def covered_intervals(t: np.ndarray, max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Runs of sorted unique samples `t` whose steps are at most `max_gap`: (lo (k,), hi (k,)) s. A time is covered
+    by the stream (`bracket(...).covered`) exactly when it lies in one of them."""
+    if len(t) == 0:
+        return np.zeros(0), np.zeros(0)
+    cut = np.flatnonzero(np.diff(t) > max_gap)
+    return t[np.concatenate([[0], cut + 1])], t[np.concatenate([cut, [len(t) - 1]])]
+
+
+def intersect_intervals(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]):
+    """Intersection of two sorted lists of disjoint closed intervals (lo, hi)."""
+    lo, hi, i, j = [], [], 0, 0
+    while i < len(a[0]) and j < len(b[0]):
+        start, stop = max(a[0][i], b[0][j]), min(a[1][i], b[1][j])
+        if start <= stop:
+            lo.append(start)
+            hi.append(stop)
+        if a[1][i] < b[1][j]:
+            i += 1
+        else:
+            j += 1
+    return np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+
+
+def grid_pieces(start: float, fps: float, n: int, lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int]]:
+    """Index runs [a, b) of the clock `start + k / fps` (k < n) that lie inside the intervals (lo, hi); runs that
+    touch are merged. Computed from the intervals, never by materialising the whole clock."""
+    def time(k: int) -> float:
+        return start + k / fps
+
+    pieces: list[tuple[int, int]] = []
+    for low, high in zip(lo, hi):
+        a = min(max(int(np.ceil((low - start) * fps)) - 1, 0), n)
+        while a < n and time(a) < low:
+            a += 1
+        b = min(max(int(np.floor((high - start) * fps)) + 2, a), n)
+        while b > a and time(b - 1) > high:
+            b -= 1
+        if b > a:
+            if pieces and pieces[-1][1] >= a:
+                pieces[-1] = (pieces[-1][0], max(b, pieces[-1][1]))
+            else:
+                pieces.append((a, b))
+    return pieces

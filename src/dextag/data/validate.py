@@ -17,7 +17,7 @@ import numpy as np
 
 from dextag.data.catalogue import check_catalogue
 from dextag.data.demo import ATTRS, FIELDS, PHASES, QUAT_FIELDS, SCHEMA_VERSION
-from dextag.data.h5 import H5_ERRORS, open_h5, read_attrs
+from dextag.data.h5 import H5_ERRORS, check_declared, open_h5, read_attrs
 from dextag.errors import DextagError
 from dextag.glove.layout import GloveLayout, load_layout
 
@@ -187,7 +187,11 @@ def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
                 problems += cat_problems
                 raw.catalogue = None
             if "calibration" in f and "background" in f["calibration"]:
-                raw.background = np.asarray(f["calibration/background"][()])
+                try:
+                    check_declared(f["calibration/background"], f"{path}:/calibration/background")
+                    raw.background = np.asarray(f["calibration/background"][()])
+                except DextagError as err:
+                    problems.append(str(err))
             if "demos" not in f or not isinstance(f["demos"], h5py.Group):
                 problems.append(f"{path}:/demos: expected a group of demos, found none")
                 return raw
@@ -198,12 +202,33 @@ def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
         for demo_id in names:
             try:
                 g = f["demos"][demo_id]
+                if not isinstance(g, h5py.Group):
+                    problems.append(f"{path}:{demo_id}: expected a demo group, found a {type(g).__name__}")
+                    continue
+                try:
+                    check_declared(g, f"{path}:{demo_id}")
+                except DextagError as err:
+                    problems.append(str(err))
+                    continue
+                problems += extras_problems(g, f"{path}:{demo_id}")
                 arrays = {k: (np.asarray(g[k][()]) if isinstance(g[k], h5py.Dataset) else g[k])  # a Group is reported
                           for k in g.keys() if isinstance(g[k], h5py.Dataset) or k in FIELDS}
                 raw.demos[demo_id] = (arrays, read_attrs(g))
             except H5_ERRORS as err:
                 problems.append(f"{path}:{demo_id}: expected a readable demo group, found damaged data ({type(err).__name__})")
     return raw
+
+
+def extras_problems(group: h5py.Group, where: str) -> list[str]:
+    """`extras` of a demo group: a group of numeric datasets (anything else is one line each)."""
+    if "extras" not in group:
+        return []
+    ex = group["extras"]
+    if not isinstance(ex, h5py.Group):
+        return [f"{where}/extras: expected a group of numeric datasets, found a {type(ex).__name__}"]
+    return [f"{where}/extras/{k}: expected a numeric dataset, found "
+            f"{ex[k].dtype if isinstance(ex[k], h5py.Dataset) else type(ex[k]).__name__}"
+            for k in ex.keys() if not (isinstance(ex[k], h5py.Dataset) and ex[k].dtype.kind in "biuf")]
 
 
 def validate_file(path: str, layout: GloveLayout | None = None) -> list[str]:
