@@ -266,29 +266,6 @@ class PlotLayout:
               f"P1..P5 sizes {[len(p) for p in layout.fingertip_pixels]}")
 
 
-@dataclass
-class OakInk2Fixtures:
-    """Write a SYNTHETIC OakInk2-format tree under OUT (tests, CPU experiments; never real OakInk2 data)."""
-
-    out: Positional[Path]
-    cup: int = 4
-    """sequences of cup"""
-    spoon: int = 4
-    """sequences of spoon"""
-    stick: int = 2
-    """sequences of stick"""
-    seconds: float = 2.5
-    """length of each right-hand primitive, s"""
-    seed: int = 0
-
-    def run(self) -> None:
-        from dextag.data.oakink2_fixtures import write_fixture  # torch
-
-        counts = {c: n for c, n in (("cup", self.cup), ("spoon", self.spoon), ("stick", self.stick)) if n > 0}
-        truth = write_fixture(self.out, per_category=counts, seconds=self.seconds, seed=self.seed)
-        print(f"{self.out}: {len(truth)} synthetic OakInk2-format sequences {counts}")
-
-
 # sub -> (dataclass parsed here, or "module:function(argv) -> int" of another package; one-line help)
 SUBCOMMANDS: dict[str, tuple[type | str, str]] = {
     "synth": ("dextag.synth.cli:main", "synthetic demonstrations (written and imported like real recordings)"),
@@ -300,7 +277,8 @@ SUBCOMMANDS: dict[str, tuple[type | str, str]] = {
     "plot": (Plot, "PNG plots of one demo: tactile strip, trajectories"),
     "plot-layout": (PlotLayout, "draw the glove layout (regions, fingertip sets, missing cells) to PNG"),
     "qa": ("dextag.synth.qa:main", "quality report of a dataset"),
-    "oakink2-fixtures": (OakInk2Fixtures, "write a SYNTHETIC OakInk2-format folder (tests, CPU experiments)"),
+    "oakink2-fixtures": ("dextag.synth.oakink2:main",
+                         "write a SYNTHETIC OakInk2-format folder from the synthetic generator (or --source scripted)"),
 }
 
 

@@ -173,15 +173,7 @@ def write_fixture(root: str | Path, per_category: dict[str, int] | None = None, 
     per_category = per_category or {"cup": 4, "spoon": 4, "stick": 2}
     rng = np.random.default_rng(seed)
     C = Y_UP_TO_Z_UP
-    write_text_atomic(root / "SYNTHETIC_FIXTURE.txt", FIXTURE_LABEL)
-    desc = {oid: {"obj_id": oid, "obj_name": cat} for cat, oid in FIXTURE_OBJECTS.items() if cat in per_category}
-    desc[DISTRACTOR[0]] = {"obj_id": DISTRACTOR[0], "obj_name": DISTRACTOR[1]}
-    write_text_atomic(root / "object_preview" / "obj_desc.json", json.dumps(desc, indent=1))
-    for oid, entry in desc.items():
-        out = root / "object_preview" / "align_ds" / oid / f"{oid}.obj"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(out) as tmp:
-            object_mesh(entry["obj_name"]).export(tmp, file_type="obj")
+    write_tree_files(root, per_category)
     truth: list[FixtureSequence] = []
     k = 0
     for category, count in per_category.items():
@@ -193,11 +185,39 @@ def write_fixture(root: str | Path, per_category: dict[str, int] | None = None, 
 
 def _write_sequence(root: Path, category: str, k: int, rng: np.random.Generator, seconds: float,
                     C: np.ndarray) -> FixtureSequence:
-    n_prim, lead = int(round(seconds * OAKINK2_FPS)) + 1, 12
-    n = n_prim + 2 * lead
+    n_prim = int(round(seconds * OAKINK2_FPS)) + 1
     script = _script(category, n_prim, rng)
+    pose = _pose(script["flex"])  # local joint rotations; the root is set from `root_quat` by the writer
+    pose[:, 0] = torch.as_tensor(script["root_quat"])
+    # the synthetic skeleton's FK in dextag's z-up world (rest wrist joint at the origin)
+    joints, _, tips = forward_kinematics(pose, torch.as_tensor(script["wrist_pos"]), SYNTHETIC_SKELETON)
+    return write_sequence(root, category, k, rng, PrimitiveMotion(
+        object_pos=script["object_pos"], object_quat=script["object_quat"], joints=joints.numpy(), tips=tips.numpy(),
+        pose=pose.numpy()), gap=k == 0)
+
+
+@dataclass
+class PrimitiveMotion:
+    """One right-hand primitive at `OAKINK2_FPS` in dextag's z-up world (table top z = 0), MANO conventions."""
+
+    object_pos: np.ndarray  # (F,3) m
+    object_quat: np.ndarray  # (F,4) wxyz
+    joints: np.ndarray  # (F,16,3) m, MANO joint order (0 wrist, index, middle, little, ring, thumb)
+    tips: np.ndarray  # (F,5,3) m, thumb -> little
+    pose: np.ndarray  # (F,16,4) wxyz: joint 0 the hand's global rotation (z-up), the others local to their parent
+
+
+def write_sequence(root: Path, category: str, k: int, rng: np.random.Generator, prim: PrimitiveMotion,
+                   gap: bool = False, lead: int = 12) -> FixtureSequence:
+    """Write one sequence (pickle + program_info) whose right-hand primitive is `prim`, with `lead` mocap frames of
+    lead-in and lead-out (first / last frame held) and a left-hand primitive on the distractor plate. `gap`: the
+    object lacks 3 frames (a short gap, as real files may)."""
+    C = Y_UP_TO_Z_UP
+    n_prim = len(prim.object_pos)
+    n = n_prim + 2 * lead
     pad = lambda a: np.concatenate([np.repeat(a[:1], lead, 0), a, np.repeat(a[-1:], lead, 0)])  # noqa: E731
-    s = {key: pad(v) for key, v in script.items()}
+    obj_pos, obj_quat, joints_z, tips_z, pose = (pad(np.asarray(a, np.float64)) for a in (
+        prim.object_pos, prim.object_quat, prim.joints, prim.tips, prim.pose))
     first = 1000 + 37 * k
     fids = np.arange(first, first + n)
     offset = np.array([0.3, 0.75, -0.2]) + rng.uniform(-0.1, 0.1, 3)
@@ -206,15 +226,14 @@ def _write_sequence(root: Path, category: str, k: int, rng: np.random.Generator,
 
     # z-up -> the file's y-up world: p_y = C^T p_z + offset, R_y = C^T R_z
     Ct = torch.as_tensor(C.T)
-    obj_R = Ct @ _quat_to_mat(s["object_quat"])
-    obj_p = s["object_pos"] @ C + offset
-    root_q = quat_mul(mat_to_quat(Ct).expand(n, 4), torch.as_tensor(s["root_quat"]))
-    pose = _pose(s["flex"])
-    pose[:, 0] = root_q
-    wrist_y = torch.as_tensor(s["wrist_pos"] @ C + offset)
-    tsl = wrist_y - torch.as_tensor(SYNTHETIC_SKELETON.rest_joints[0])
-    joints, _, tips = forward_kinematics(pose, tsl, SYNTHETIC_SKELETON)
-    missing = list(fids[lead + 40: lead + 43]) if k == 0 else []
+    obj_R = Ct @ _quat_to_mat(obj_quat)
+    obj_p = obj_pos @ C + offset
+    pose = torch.as_tensor(pose).clone()
+    pose[:, 0] = quat_mul(mat_to_quat(Ct).expand(n, 4), pose[:, 0])
+    joints = torch.as_tensor(joints_z @ C + offset)
+    tips = torch.as_tensor(tips_z @ C + offset)
+    tsl = joints[:, 0]  # MANO's translation of a rest wrist joint at the origin (`SYNTHETIC_SKELETON`)
+    missing = list(fids[lead + 40: lead + 43]) if gap else []
     T = lambda R, p: np.block([[R, p[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]])  # noqa: E731
     distractor_pose = T(np.eye(3), np.array([0.4, 0.76, 0.1]))
     lh_pose = _pose(np.zeros(1)).float()
@@ -249,9 +268,23 @@ def _write_sequence(root: Path, category: str, k: int, rng: np.random.Generator,
             "primitive_lh": None, "primitive_rh": f"manipulate_{category}", "obj_list_lh": [], "obj_list_rh": [oid]},
     }
     write_text_atomic(root / "program" / "program_info" / f"{name}.json", json.dumps(program, indent=1))
+    root_z = pad(np.asarray(prim.pose, np.float64)[:, 0])
     return FixtureSequence(name=name, category=category, obj_id=oid, mocap_frames=fids, rh_interval=rh,
-                           object_pos=s["object_pos"], object_quat=s["object_quat"], wrist_pos=s["wrist_pos"],
-                           root_quat=s["root_quat"], source_offset=offset, missing_object_frames=[int(m) for m in missing])
+                           object_pos=obj_pos, object_quat=obj_quat, wrist_pos=joints_z[:, 0], root_quat=root_z,
+                           source_offset=offset, missing_object_frames=[int(m) for m in missing])
+
+
+def write_tree_files(root: Path, categories) -> None:
+    """The label, `obj_desc.json` and one `align_ds` mesh per object of `categories` (+ the distractor plate)."""
+    write_text_atomic(root / "SYNTHETIC_FIXTURE.txt", FIXTURE_LABEL)
+    desc = {oid: {"obj_id": oid, "obj_name": cat} for cat, oid in FIXTURE_OBJECTS.items() if cat in categories}
+    desc[DISTRACTOR[0]] = {"obj_id": DISTRACTOR[0], "obj_name": DISTRACTOR[1]}
+    write_text_atomic(root / "object_preview" / "obj_desc.json", json.dumps(desc, indent=1))
+    for oid, entry in desc.items():
+        out = root / "object_preview" / "align_ds" / oid / f"{oid}.obj"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out) as tmp:
+            object_mesh(entry["obj_name"]).export(tmp, file_type="obj")
 
 
 def _quat_to_mat(q: np.ndarray) -> torch.Tensor:
@@ -270,7 +303,7 @@ def write_malicious_pickle(path: str | Path, marker: str | Path) -> None:
     Path(path).write_bytes(pickle.dumps({"mocap_frame_id_list": [0], "payload": _Evil()}))
 
 
-__all__ = ["write_fixture", "write_malicious_pickle", "FixtureSequence", "SYNTHETIC_SKELETON", "FIXTURE_OBJECTS",
+__all__ = ["write_fixture", "write_sequence", "write_tree_files", "PrimitiveMotion", "write_malicious_pickle", "FixtureSequence", "SYNTHETIC_SKELETON", "FIXTURE_OBJECTS",
            "object_mesh"]
 
 

@@ -15,8 +15,10 @@ from dextag.envs.augment import AugmentConfig
 from dextag.envs.obs import critic_has_t_ref, obs_spec
 from dextag.envs.reference import PICKUP_PHASES
 from dextag.envs.config import TrackingEnvConfig
+from dextag.envs.maniptrans import ManipTransConfig, hand_only_columns
 from dextag.errors import DextagError
 from dextag.rl.budgets import Budget, resolve_budget
+from dextag.rl.imitator import maniptrans_actor_cfg
 from dextag.utils.dataclass_io import from_dict, to_dict
 
 
@@ -90,11 +92,12 @@ class TrainConfig:
     save_every_s: float = 180.0  # periodic atomic checkpoint interval (wall clock)
     save_every_it: int | None = None  # additionally every N iterations (tests)
     init_from: str | None = None  # run (or checkpoint) whose actor + critic weights start this run; fresh optimiser
-    env_class: str = "tracking"  # tracking (dextag) | maniptrans (+ ManipTrans' termination tightening)
+    env_class: str = "tracking"  # tracking (dextag) | maniptrans (ManipTrans' terminations, imitator / residual stages)
     env_factory: str = "dextag.rl.env_factory:make_env"  # "module:function(cfg, mode, ids) -> VecEnv" (tests)
     env: TrackingEnvConfig = field(default_factory=train_env_config)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
+    maniptrans: ManipTransConfig = field(default_factory=ManipTransConfig)  # used by env_class maniptrans only
 
     @property
     def object(self) -> str:
@@ -115,6 +118,8 @@ class TrainConfig:
             raise DextagError(f"--env-class: expected one of {', '.join(ENV_CLASSES)}, found {self.env_class!r}")
         self.resolved_budget()
         dataclasses.replace(self.env, num_envs=1).validate()
+        if self.env_class == "maniptrans":
+            self.maniptrans.validate()
 
 
 ENV_CLASSES = ("tracking", "maniptrans")
@@ -193,7 +198,7 @@ def rsl_rl_cfg(cfg: TrainConfig, run_name: str = "") -> dict:
     m = cfg.model
     budget = cfg.resolved_budget()
     critic_tactile = term_slices(spec, "critic", ("t_sim", "t_ref"))
-    return {
+    train_cfg = {
         "num_steps_per_env": budget.steps_per_env,
         "save_interval": 10**9,  # checkpoints are ours (atomic, time-based): see rl.train
         "logger": "tensorboard",
@@ -226,3 +231,8 @@ def rsl_rl_cfg(cfg: TrainConfig, run_name: str = "") -> dict:
         },
         "algorithm": {"class_name": "PPO", **dataclasses.asdict(cfg.ppo)},
     }
+    if cfg.env_class == "maniptrans":  # the imitator, or the residual over a frozen imitator (`rl.imitator`)
+        mt = cfg.maniptrans
+        train_cfg["actor"] = maniptrans_actor_cfg(train_cfg["actor"], mt.stage, mt.imitator_run, mt.residual_gain,
+                                                  hand_only_columns(cfg.variant))
+    return train_cfg

@@ -44,4 +44,6 @@ def make_env(cfg: TrainConfig, mode: str, ids: list[str] | None, num_envs: int |
         # one backend switch: CUDA devices run MuJoCo Warp on the same MJCF, CPU runs mujoco.batch
         backend="warp" if str(cfg.device).startswith("cuda") else "cpu",
         action_mode="absolute" if student else cfg.env.action_mode)
+    if cfg.env_class == "maniptrans":  # its stage (imitator: ghost object) and training terminations
+        return ManipTransEnv(env_cfg, refs, maniptrans=cfg.maniptrans)
     return ENV_CLASS[cfg.env_class](env_cfg, refs)

@@ -21,7 +21,7 @@ from typing import Callable
 
 from dextag.assets.objects import OBJECTS
 from dextag.envs.augment import AugmentConfig
-from dextag.envs.maniptrans import maniptrans_weights
+from dextag.envs.maniptrans import imitator_weights, maniptrans_weights
 from dextag.envs.reference import PICKUP_PHASES
 from dextag.errors import DextagError
 from dextag.rl.config import MODEL_PRESETS, TrainConfig, train_env_config
@@ -85,15 +85,26 @@ PRESETS: dict[str, Callable[[TrainConfig], TrainConfig]] = {"cpu": cpu, "paper":
 DEFAULT_PRESET = "cpu"
 
 # every field the ManipTrans-style baseline changes (dotted paths into TrainConfig): the rest is the task's
-MANIPTRANS_FIELDS = ("env_class", "env.variant", "env.rewards", "env.rsi_max_start", "env.tactile_input")
+MANIPTRANS_FIELDS = ("env_class", "env.variant", "env.rewards", "env.rsi_max_start", "env.tactile_input", "maniptrans")
 
 
-def maniptrans(cfg: TrainConfig) -> TrainConfig:
-    """ManipTrans on dextag's task (`dextag.envs.maniptrans`): no tactile rewards or input, its reward
-    weights and contact term, RSI over 98 % of a sequence, its termination tightening (`env_class`)."""
+def maniptrans(cfg: TrainConfig, imitator_run: str | None = None) -> TrainConfig:
+    """ManipTrans' residual policy on dextag's task (`dextag.envs.maniptrans`): no tactile rewards or input, its
+    reward weights and contact term, RSI over 98 % of a sequence, its training terminations (`env_class`), on top
+    of the frozen hand imitator of `imitator_run` (`maniptrans_imitator`; None: `--maniptrans.imitator-run`)."""
     env = dataclasses.replace(cfg.env, variant="no_tactile", rewards=maniptrans_weights(), rsi_max_start=0.98,
                               tactile_input=False)
-    return dataclasses.replace(cfg, env_class="maniptrans", env=env)
+    mt = dataclasses.replace(cfg.maniptrans, stage="residual", imitator_run=imitator_run or cfg.maniptrans.imitator_run)
+    return dataclasses.replace(cfg, env_class="maniptrans", env=env, maniptrans=mt)
+
+
+def maniptrans_imitator(cfg: TrainConfig) -> TrainConfig:
+    """ManipTrans' hand imitator for `cfg` (a `maniptrans` config): the hand alone (ghost object, hand reward terms,
+    no object inputs), at `maniptrans.imitator_budget` (None: the run's budget)."""
+    mt = dataclasses.replace(cfg.maniptrans, stage="imitator", imitator_run=None)
+    env = dataclasses.replace(cfg.env, rewards=imitator_weights())
+    return dataclasses.replace(cfg, task=f"{cfg.task}-imitator", env=env, maniptrans=mt,
+                               budget=cfg.maniptrans.imitator_budget or cfg.budget)
 
 
 BASELINES: dict[str, Callable[[TrainConfig], TrainConfig]] = {"maniptrans": maniptrans}
