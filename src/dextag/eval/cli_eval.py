@@ -21,13 +21,14 @@ class EvalArgs:
     floor: bool = True  # also roll out the open-loop replay of the same references
     refs: str | None = None  # reference HDF5 instead of the run's (the same references regenerated elsewhere)
     threads: int | None = 1  # torch intra-op threads
+    rollouts: int = 16  # save the first N episodes for `dextag view RUN` (RUN/eval/rollouts/<split>/<ref>.npz)
 
 
 def main(argv: list[str]) -> int:
     args = tyro.cli(EvalArgs, args=argv)
     if args.threads:
         torch.set_num_threads(args.threads)
-    out = evaluate_run(args.run, args.split, args.video, args.floor, args.refs)
+    out = evaluate_run(args.run, args.split, args.video, args.floor, args.refs, args.rollouts)
     floor = out.get("replay_floor", {})
     line = f"pickups: {out['pickups']} of {out['pickup_references']}; completion {out['summary']['completion']['mean']:.3f}"
     if floor:

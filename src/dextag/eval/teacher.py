@@ -18,6 +18,7 @@ from dextag.errors import DextagError
 from dextag.eval.metrics import summarize
 from dextag.eval.report import plot_progress, write_csv
 from dextag.eval.rollout import rollout
+from dextag.eval.rollout_file import ROLLOUT_DIR, RolloutRecorder
 from dextag.eval.video import TactileVideo
 from dextag.rl.config import load_config
 from dextag.rl.run_dir import CONFIG_FILE
@@ -49,17 +50,23 @@ def video_references(result, replay, count: int) -> list[int]:
     return sorted(range(len(result.ids)), key=rank)[:count]
 
 
-def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = True, refs: str | None = None) -> dict:
-    """Evaluate the run's last checkpoint on `split`; returns the JSON summary it writes."""
+def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = True, refs: str | None = None,
+                 rollouts: int = 16) -> dict:
+    """Evaluate the run's last checkpoint on `split`; returns the JSON summary it writes. The first `rollouts`
+    episodes are saved for playback (`dextag view RUN`) under RUN/eval/rollouts/<split>/."""
     run = Path(run)
     env, cfg = eval_env(run, split, refs)
     policy, _ = load_policy(run, env, device=cfg.device)
-    result = rollout(env, policy)
+    recorder = RolloutRecorder(env, rollouts) if rollouts > 0 else None
+    result = rollout(env, policy, on_step=recorder)
     out_dir = run / "eval"
     summary = {"run": str(run), "split": split, "task": cfg.task, "variant": cfg.variant, "seed": cfg.seed,
                "references": len(result.ids), "pickups": result.pickups,
                "pickup_references": int(np.isfinite(result.pickup).sum()),  # references with a pickup that lift
                "summary": summarize(result.rows()), "termination": result.termination, "per_reference": result.rows()}
+    if recorder is not None:  # for playback in `dextag view RUN`
+        summary["rollouts"] = [str(p) for p in recorder.write(out_dir / ROLLOUT_DIR / split, result.ids,
+                                                              result.ended_by, env.refs.object)]
     replay = None
     if floor:  # the open-loop replay of the same references, same loop: the floor a policy must beat
         replay = rollout(env, lambda obs: env.reference_action())
