@@ -5,13 +5,15 @@ Safety: every reading is checked (`robot.check_state`, `robot.check_cloud`), eve
 the loop calls `robot.hold()` before anything else. Sensor loss and unsafe commands end the run with
 `LoopReport.stopped` set; other exceptions are re-raised after holding (they are bugs).
 The clock and sleep are injectable: the sim runs on its own clock without sleeping.
+Every step is handed to the `recorders` as a `StepRecord` (the MCAP log `deploy.log`, the timing summary
+`deploy.timing`): what was read and sent, and each stage's compute time (wall clock, `time.perf_counter`).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -33,11 +35,30 @@ class ObsBuilder(Protocol):
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]  # obs (batch 1) → (27,) normalised action in [-1, 1]
 
 
+@dataclass
+class StepRecord:
+    """One control period: its inputs, outputs and stage latencies."""
+
+    step: int
+    stamp: float  # s, loop clock at the start of the period
+    state: RobotState
+    cloud: PointCloud | None
+    obs: dict[str, np.ndarray]
+    action: np.ndarray  # (27,) normalised, as the policy returned it
+    command: np.ndarray  # (27,) rad, clamped, sent
+    latency: dict[str, float]  # s of wall time: read, camera, observe, policy, send
+
+
+class StepRecorder(Protocol):
+    def step(self, record: StepRecord) -> None: ...
+
+
 @dataclass(frozen=True)
 class LoopConfig:
     rate_hz: float = 1.0 / CONTROL_DT  # 50 Hz, the env's control rate
     max_state_age: float = 0.1  # s
     max_cloud_age: float = 0.2  # s
+    max_pose_age: float = 0.3  # s: an older object-pose estimate stops a run that uses it (tip feedback)
     resync_after: float = 0.1  # s late: restart the schedule instead of trying to catch up
 
 
@@ -54,9 +75,10 @@ class ControlLoop:
     def __init__(self, robot: Robot, policy: Policy, obs: ObsBuilder, limits: SafetyLimits,
                  cfg: LoopConfig = LoopConfig(), cloud: PointCloudProvider | None = None,
                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
-                 on_step: Callable[[int, RobotState], None] | None = None):
+                 on_step: Callable[[int, RobotState], None] | None = None, recorders: Sequence[StepRecorder] = ()):
         self.robot, self.policy, self.obs, self.limits, self.cfg = robot, policy, obs, limits, cfg
         self.cloud, self.clock, self.sleep, self.on_step = cloud, clock, sleep, on_step
+        self.recorders = tuple(recorders)
 
     def run(self, n_steps: int) -> LoopReport:
         dt = 1.0 / self.cfg.rate_hz
@@ -69,19 +91,32 @@ class ControlLoop:
             deadline = self.clock()
             for step in range(n_steps):
                 now = self.clock()
+                t0 = time.perf_counter()
                 state = self.robot.read()
                 check_state(state, now, self.cfg.max_state_age)
+                t1 = time.perf_counter()
                 cloud = None
                 if self.cloud is not None:
                     cloud = self.cloud.get()
                     check_cloud(cloud, now, self.cfg.max_cloud_age)
-                action = np.asarray(self.policy(self.obs.build(step, state, cloud)), np.float64).reshape(-1)
+                t2 = time.perf_counter()
+                obs = self.obs.build(step, state, cloud)
+                t3 = time.perf_counter()
+                action = np.asarray(self.policy(obs), np.float64).reshape(-1)
+                t4 = time.perf_counter()
                 cmd = clamp_command(self.obs.action_to_target(action), last, self.limits, dt)
                 self.robot.send(cmd)
+                t5 = time.perf_counter()
                 last = cmd
                 report.commands.append(cmd)
                 report.steps += 1
                 self.obs.record(state, action)
+                if self.recorders:
+                    record = StepRecord(step, now, state, cloud, obs, action, cmd,
+                                        {"read": t1 - t0, "camera": t2 - t1, "observe": t3 - t2, "policy": t4 - t3,
+                                         "send": t5 - t4})
+                    for recorder in self.recorders:
+                        recorder.step(record)
                 if self.on_step is not None:
                     self.on_step(step, state)
                 deadline += dt

@@ -1,5 +1,5 @@
-"""Running a policy over a target object trajectory: the sim session (attempts, stage metrics, video)
-and the hardware session (`ArmHandRobot`, dry-run capable). `deploy/cli.py` only parses arguments."""
+"""Running a policy over a target object trajectory in sim: attempts, stage metrics, video, the deploy log.
+The hardware session is `deploy.hardware_session`; `deploy/cli.py` only parses arguments."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from dextag.assets.objects import get_object
 from dextag.assets.scene import build_scene
 from dextag.data.demo import PHASES
 from dextag.data.store import open_dataset
+from dextag.deploy.log import DeployLog
 from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
-from dextag.deploy.metrics import StageConfig, first_miss, furthest_stage, stage_table, writing_error
-from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
-from dextag.deploy.robot import PointCloud
+from dextag.deploy.metrics import STAGES, StageConfig, first_miss, furthest_stage, stage_table, writing_error
+from dextag.deploy.obs import StudentObsBuilder
 from dextag.deploy.safety import SafetyLimits
 from dextag.deploy.sim_robot import SimPointCloud, SimRobot, SimRobotConfig
 from dextag.deploy.tip_feedback import TipFeedback, TipFeedbackConfig
@@ -106,9 +106,10 @@ def home_qpos(object_name: str) -> np.ndarray:
     return np.array(model.key_qpos[0][:27])
 
 
-def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stage_cfg: StageConfig | None = None
-            ) -> tuple[list[AttemptResult], dict]:
-    """Up to `attempts` runs of `policy` on the target in sim, stopping after a full Place; stage table."""
+def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stage_cfg: StageConfig | None = None,
+            log: DeployLog | None = None) -> tuple[list[AttemptResult], dict]:
+    """Up to `attempts` runs of `policy` on the target in sim, stopping after a full Place; stage table. With a
+    `log`, each attempt's setup, steps, object poses and stage events go into it (`dextag deploy replay`)."""
     import dataclasses
 
     model = sim_scene(target.object)
@@ -123,6 +124,11 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         robot = SimRobot(model, dataclasses.replace(cfg.robot, placement_offset=tuple(map(float, offset)),
                                                     seed=cfg.robot.seed + k))
         robot.reset(target.pos[0], target.quat[0], qpos=cfg.start_qpos)
+        if log is not None:
+            log.start_attempt(k, target.object, target.pos[0], target.quat[0], sim={
+                "robot": dataclasses.asdict(robot.cfg),
+                "start_qpos": None if cfg.start_qpos is None else [float(x) for x in cfg.start_qpos]})
+            log.event("start", {"target": target.demo_id}, step=0, stamp=robot.time())
         cloud = SimPointCloud(robot, camera_cfg, seed=cfg.seed + k)
         obs = StudentObsBuilder(target.pos, target.quat, low, high)
         poses = [robot.object_pose()]
@@ -133,6 +139,8 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
 
         def on_step(step, _state):
             poses.append(robot.object_pose())
+            if log is not None:
+                log.object_pose(step + 1, robot.time(), *poses[-1], source="sim")
             if feedback is not None:  # the robot is now at target frame step + 1
                 obs.path_offset = feedback.update(step + 1, *poses[-1])
             if ink is not None:
@@ -144,7 +152,8 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
                 frames.append(renderer.render())
 
         loop = ControlLoop(robot, policy, obs, SafetyLimits.default(cfg.velocity_scale), cfg.loop, cloud=cloud,
-                           clock=robot.time, sleep=lambda s: None, on_step=on_step)
+                           clock=robot.time, sleep=lambda s: None, on_step=on_step,
+                           recorders=() if log is None else (log,))
         report: LoopReport = loop.run(len(target.pos) - 1)
         pos = np.array([p for p, _ in poses])
         quat = np.array([q for _, q in poses])
@@ -154,6 +163,11 @@ def run_sim(policy, target: Target, cfg: SimSessionConfig, camera_cfg=None, stag
         writing = None if target.pen_down is None else writing_error(
             pos, quat, target.pos, target.quat, target.pen_down, pen_tip_local(target.object), until=until)
         results.append(AttemptResult(stage, report.steps, report.stopped, tracked, pos, quat, writing))
+        if log is not None:
+            if report.stopped:
+                log.event("stopped", report.stopped, step=report.steps)
+            log.event("stage", {"stage": stage, "name": STAGES[stage - 1] if stage else None,
+                                "tracked": round(tracked, 4)}, step=report.steps)
         if renderer is not None:
             renderer.close()
             _write_video(cfg.video, frames, fps=50.0 / cfg.video_every)
@@ -235,30 +249,3 @@ def _write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
 
     with atomic_path(path, suffix=".mp4") as tmp:
         mediapy.write_video(tmp, frames, fps=fps)
-
-
-class FixedPointCloud:
-    """Rehearsal provider for `--dry-run` on hardware without a camera driver: every point at `pos`."""
-
-    def __init__(self, pos: np.ndarray, n_points: int, clock):
-        self.points, self.clock = np.tile(np.asarray(pos, np.float64), (n_points, 1)), clock
-
-    def get(self) -> PointCloud:
-        return PointCloud(points=self.points.copy(), stamp=self.clock())
-
-
-def run_hardware(policy, target: Target, robot, n_points: int, loop_cfg: LoopConfig = LoopConfig(),
-                 velocity_scale: float = 0.3, cloud=None) -> LoopReport:
-    """Stream the policy to `robot` (an `ArmHandRobot`) at the loop rate; FK of the scene gives the wrist pose."""
-    import time
-
-    low, high = policy.ctrl_range
-    obs = StudentObsBuilder(target.pos, target.quat, low, high, wrist_fk=MujocoWristFK(sim_scene(target.object)))
-    robot.connect()
-    try:
-        cloud = cloud or FixedPointCloud(target.pos[0], n_points, time.monotonic)
-        return ControlLoop(robot, policy, obs, SafetyLimits.default(velocity_scale), loop_cfg, cloud=cloud).run(
-            len(target.pos) - 1)
-    finally:
-        robot.hold()
-        robot.close()
