@@ -141,6 +141,7 @@ def test_deploy_cli_runs_a_trajectory_in_sim_and_prints_stages(tmp_path, capsys,
     traj = _short_writing_target(tmp_path)
     out_json = tmp_path / "stages.json"
     assert main(["deploy", "--robot", "sim", "--policy", str(path), "--traj", str(traj), "--attempts", "2",
+                 "--log", str(tmp_path / "run.mcap"),
                  "--out", str(out_json), "--writing-png", str(tmp_path / "w.png")]) == 0
     text = capsys.readouterr().out
     assert "| best of 3 |" in text and "| per attempt |" in text and "attempt 2" in text
@@ -168,11 +169,12 @@ def test_deploy_cli_tip_feedback_on_a_writing_target(tmp_path, capsys, exported)
     traj = _short_writing_target(tmp_path)
     out_json = tmp_path / "fb.json"
     assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1",
-                 "--writing.tip-feedback.gain", "2", "--writing.noslip", "5", "--out", str(out_json)]) == 0
+                 "--log", str(tmp_path / "a.mcap"), "--writing.tip-feedback.gain", "2", "--writing.noslip", "5", "--out", str(out_json)]) == 0
     text = capsys.readouterr().out
     assert "  writing: " in text and "gain=2.0, proportional=1.0" in text and "noslip=5" in text  # flags over the aids
     assert json.loads(out_json.read_text())["attempts"][0]["writing"]["pen_down_frames"] > 0
-    assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1", "--paper"]) == 0
+    assert main(["deploy", "--policy", str(path), "--traj", str(traj), "--attempts", "1", "--paper",
+                 "--log", str(tmp_path / "b.mcap")]) == 0
     assert "writing aids: off (--paper)" in capsys.readouterr().out
     assert json.loads(out_json.read_text())["attempts"][0]["writing"]["pen_down_frames"] > 0
 
@@ -182,6 +184,7 @@ def test_deploy_dry_run_on_the_hardware_adapters(capsys, exported, tmp_path):
 
     _, path = exported
     traj = _short_writing_target(tmp_path)
-    code = main(["deploy", "--robot", "xarm", "--dry-run", "--policy", str(path), "--traj", str(traj)])
+    code = main(["deploy", "--robot", "xarm", "--dry-run", "--policy", str(path), "--traj", str(traj),
+                 "--log", str(tmp_path / "dry.mcap")])
     text = capsys.readouterr().out
     assert "sent" in text and code == 0, text
