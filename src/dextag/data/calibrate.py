@@ -7,13 +7,13 @@ corrected frame = max(raw - background, 0), 0 at missing cells.
 
 from __future__ import annotations
 
+
 import numpy as np
 
 from dextag.data.recording import read_recording
-
-from dextag.errors import DextagError
-
 from dextag.data.store import open_dataset
+from dextag.errors import DextagError
+from dextag.utils.memory_budget import check_allocation
 
 
 def background(maps: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -37,14 +37,17 @@ def correct(raw: np.ndarray, bg: np.ndarray, valid: np.ndarray | None = None) ->
     return out.astype(np.float32)
 
 
-def calibration_maps(paths, fmt: str = "auto") -> np.ndarray:
+def calibration_maps(paths, fmt: str = "auto", value_range: tuple[float, float] | None = None) -> np.ndarray:
     """Stack the tactile frames (K,24,32) of calibration recordings (.jsonl/.mcap, kind "calibration")
-    or of `.npy` arrays (K,24,32). Raises `DextagError` for anything else."""
+    or of `.npy` arrays (K,24,32). Raises `DextagError` for anything else, and (with `value_range`, the sensor's)
+    for a file with readings outside the sensor range, which would make a background no demo can be corrected by."""
     stacks = []
     for path in map(str, paths):
         if path.endswith(".npy"):
             try:
-                maps = np.load(path, allow_pickle=False)
+                maps = np.load(path, allow_pickle=False, mmap_mode="r")
+                check_allocation(maps.nbytes * 2, path, "calibration maps")
+                maps = np.asarray(maps)
             except (OSError, ValueError) as err:
                 raise DextagError(f"{path}: expected a .npy array of maps (K,24,32), found {err}") from None
             if maps.ndim == 2:
@@ -56,6 +59,12 @@ def calibration_maps(paths, fmt: str = "auto") -> np.ndarray:
             maps = rec.tactile
         if maps.ndim != 3 or maps.shape[1:] != (24, 32) or len(maps) == 0 or maps.dtype.kind != "f":
             raise DextagError(f"{path}: expected calibration maps (K>=1,24,32) float, found {maps.shape} {maps.dtype}")
+        if value_range is not None:
+            finite = maps[np.isfinite(maps)]
+            lo, hi = value_range
+            if finite.size and (finite.max() > hi or finite.min() < min(lo, -1.0)):  # dead cells read -1
+                raise DextagError(f"{path}: expected calibration readings in the sensor range [{lo:g}, {hi:g}], "
+                                  f"found [{finite.min():.4g}, {finite.max():.4g}]")
         stacks.append(maps.astype(np.float32))
     if not stacks:
         raise DextagError("calibrate: expected at least one calibration recording, found none")

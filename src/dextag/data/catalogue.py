@@ -11,6 +11,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from dextag.errors import DextagError
+from dextag.utils.json_file import read_json
 
 BUILTIN_OBJECTS = ("pen", "hammer", "cup", "spoon", "stick")  # = dextag.assets.objects.OBJECTS
 KINDS = ("builtin", "mesh", "primitive")
@@ -41,10 +42,7 @@ def check_catalogue(catalogue: object, where: str) -> list[str]:
 
 def load_catalogue(path: str | Path) -> dict[str, dict]:
     """Read a catalogue JSON file `{name: spec}`; raises `DextagError` on bad content."""
-    try:
-        catalogue = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise DextagError(f"{path}: expected a catalogue JSON file, found {err}") from None
+    catalogue = read_json(path, "a catalogue JSON file")
     problems = check_catalogue(catalogue, str(path))
     if problems:
         raise DextagError(problems[0])

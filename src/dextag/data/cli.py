@@ -30,11 +30,12 @@ from dextag.data.catalogue import load_catalogue
 from dextag.data.demo import FINGER_NAMES
 from dextag.data.inspect import summarize
 from dextag.data.plots import plot_layout, plot_tactile_strip, plot_trajectories
-from dextag.data.store import append_demos, open_dataset, write_dataset
+from dextag.data.store import append_demos, check_demos, open_dataset, write_dataset
 from dextag.data.validate import validate_file
 from dextag.errors import DextagError, ValidationError
 from dextag.glove.layout import load_layout
 from dextag.utils.atomic import atomic_path, write_text_atomic
+from dextag.utils.io_guard import check_inputs_exist, check_output
 from dextag.utils.lazy import import_command
 
 IMPORT_FORMATS: dict[str, str] = {"oakink2": "dextag.data.importers.oakink2:import_main"}
@@ -44,6 +45,12 @@ GLOVE_FORMATS = ("auto", "jsonl", "mcap")
 def _need(values: tuple[str, ...], what: str) -> None:
     if not values:
         raise DextagError(f"expected at least one {what}, found none")
+
+
+def _first_problem(problems: list[str]) -> None:
+    """One line for demos that break the schema: the first problem (and how many more)."""
+    if problems:
+        raise DextagError(problems[0] + (f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""))
 
 
 @dataclass
@@ -65,7 +72,7 @@ class Generate:
         from dextag.data.recording_gen import (GenConfig, generate_calibration_streams, generate_streams,  # torch
                                                write_recording)
 
-        out, cfg = Path(self.out), GenConfig(duration=self.duration, object=self.object)
+        out, cfg = check_output(self.out, folder=True), GenConfig(duration=self.duration, object=self.object)
         for k in range(self.n):
             seed = self.seed * 1000 + k
             print(write_recording(out / f"rec{seed:04d}.{self.format}", generate_streams(seed, cfg), self.format))
@@ -110,12 +117,18 @@ class Import:
             raise DextagError(f"dextag data import: expected --format in {', '.join((*GLOVE_FORMATS, *IMPORT_FORMATS))}"
                               f", found {self.format!r}")
         _need(self.recordings, "recording (.jsonl / .mcap)")
+        inputs = (*self.recordings, self.config, self.background, *self.calibration, self.catalogue)
+        check_inputs_exist(inputs)
+        extra = [getattr(self, name, None) for name in ("object_poses", "camera_calibration")]  # pose folders
+        inputs += tuple(p for value in extra for p in (value if isinstance(value, (tuple, list)) else [value]))
+        check_output(self.out, [] if self.append else inputs)
+        check_output(f"{self.out}.import.json", (*inputs, self.out))
         from dextag.data.importers.wuji_glove import import_recording, load_import_config  # torch
 
         cfg, layout = load_import_config(self.config, fps=self.fps), load_layout()
         bg = load_background(self.background) if self.background else None
         if self.calibration:
-            bg = make_background(calibration_maps(self.calibration), layout.valid)
+            bg = make_background(calibration_maps(self.calibration, value_range=layout.value_range), layout.valid)
         report: list[str] = []
         if self.object_poses:
             from dextag.data.importers.foundationpose import import_with_poses  # torch
@@ -154,20 +167,24 @@ class Calibrate:
 
     def run(self) -> None:
         _need(self.recordings, "calibration recording")
+        check_inputs_exist((*self.recordings, self.layout, self.apply))
+        check_output(self.out, (*self.recordings, self.layout, self.apply))
         layout = load_layout(self.layout)
-        maps = calibration_maps(self.recordings)
+        maps = calibration_maps(self.recordings, value_range=layout.value_range)
         bg = make_background(maps, layout.valid)
-        with atomic_path(self.out, suffix=".npy") as tmp:
-            np.save(tmp, bg)
-        print(f"{self.out}: background from {len(maps)} maps, max {bg.max():.3f} {layout.units}")
-        if self.apply:
+        if self.apply:  # everything checked before the first byte is written (the .npy included)
             ds = open_dataset(self.apply)
             demos = list(ds)
             for d in demos:
                 if d.tactile_raw is not None:
                     d.tactile = correct(d.tactile_raw, bg, layout.valid)
+            _first_problem(check_demos(demos, ds.catalogue, self.apply, layout))
+        with atomic_path(self.out, suffix=".npy") as tmp:
+            np.save(tmp, bg)
+        print(f"{self.out}: background from {len(maps)} maps, max {bg.max():.3f} {layout.units}")
+        if self.apply:
             write_dataset(self.apply, demos, background=bg, catalogue=ds.catalogue, layout=layout,
-                          calibration={"n_maps": len(maps), "sources": ",".join(self.recordings)})
+                          calibration={"n_maps": len(maps), "sources": ",".join(self.recordings)}, source=self.apply)
             print(f"{self.apply}: {len(demos)} demos re-corrected")
 
 
@@ -208,6 +225,8 @@ class Inspect:
     """also write the table as Markdown"""
 
     def run(self) -> None:
+        if self.out:
+            check_output(self.out, [self.file])
         ds, layout = open_dataset(self.file), load_layout()
         title = (f"{self.file}: {len(ds)} demos, objects {', '.join(sorted(ds.catalogue))}, "
                  f"background {'yes' if ds.background is not None else 'no'}")
@@ -241,6 +260,7 @@ class Plot:
     """tactile frames in the strip"""
 
     def run(self) -> None:
+        check_output(self.out, [self.file], folder=True)
         ds = open_dataset(self.file)
         key = self.demo or "0"
         if key not in ds and key.isdigit() and int(key) < len(ds):
@@ -260,6 +280,7 @@ class PlotLayout:
     """output PNG"""
 
     def run(self) -> None:
+        check_output(self.out, [self.layout])
         layout = load_layout(self.layout)
         path = plot_layout(layout, self.out)
         print(f"{path}: {layout.n_valid} cells, {len(layout.region_names)} regions, "

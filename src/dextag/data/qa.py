@@ -13,6 +13,7 @@ function of a demo, `synth.qa.replay_summary`), and flagged demos with reasons. 
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from dextag.geometry import quat_apply, quat_conj
 from dextag.tactile.maps import fingertip_gates, geometric_gates
 from dextag.tactile.sdf import object_sdf
 from dextag.utils.atomic import atomic_path, write_text_atomic
+from dextag.utils.io_guard import check_output
 
 PENETRATION_LIMIT = 0.003  # m (issue 4)
 RESIDUAL_LIMIT = 0.010  # m, mean retargeted fingertip error
@@ -185,6 +187,17 @@ def run_qa(path: Path, out: Path, n_replay: int = 0, n_plots: int = 4,
     synthetic ground truth (`synth.qa.replay_summary`; None: no replay)."""
     if n_replay > 0 and replay is None:
         raise ValueError(f"run_qa: n_replay={n_replay} needs a replay function (synth.qa.replay_summary)")
+    out = check_output(out, [path], folder=True)
+    created = not out.exists()
+    try:
+        return _report(Path(path), out, n_replay, n_plots, replay)
+    except BaseException:  # a failed report leaves no folder behind that it created (its files are all ours)
+        if created and out.is_dir():
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _report(path: Path, out: Path, n_replay: int, n_plots: int, replay: Callable[[Demo], dict] | None) -> dict:
     torch.set_num_threads(1)
     ds = open_dataset(path)
     if len(ds) == 0:
@@ -192,7 +205,10 @@ def run_qa(path: Path, out: Path, n_replay: int = 0, n_plots: int = 4,
     out.mkdir(parents=True, exist_ok=True)
     stats, replays, plots = [], {}, []
     for k, demo in enumerate(ds):
-        parts = get_object(demo.object).parts
+        try:
+            parts = get_object(demo.object).parts
+        except DextagError as err:
+            raise DextagError(f"{path}:{demo.demo_id}/@object: {err}") from None
         s = demo_stats(demo, parts)
         if k < n_replay and "human_hand" in demo.extras:
             replays[demo.demo_id] = replay(demo)

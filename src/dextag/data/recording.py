@@ -270,7 +270,7 @@ def _read_jsonl(path: str, reader: _Reader) -> None:
                 continue
             try:
                 msg = json.loads(raw)
-            except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
                 reader.fail(f"line {lineno}", "one JSON object per line", getattr(err, "msg", type(err).__name__))
             if not isinstance(msg, dict):
                 reader.fail(f"line {lineno}", "a JSON object", type(msg).__name__)
@@ -291,7 +291,7 @@ def _read_mcap(path: str, reader: _Reader) -> None:
             reader.fail(f"message {k}", "json message encoding", channel.message_encoding)
         try:
             msg = json.loads(message.data)
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
             reader.fail(f"message {k}", "a JSON payload", type(err).__name__)
         reader.add(channel.topic, msg, f"message {k}")
 

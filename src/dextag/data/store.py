@@ -27,7 +27,7 @@ DEMO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 
 
 # ----------------------------------------------------------------------------------------------- write
-def _canonical(demo: Demo) -> dict[str, np.ndarray]:
+def canonical_arrays(demo: Demo) -> dict[str, np.ndarray]:
     """The demo's arrays in the schema dtypes (lossless for float32 -> float64; ints -> int8 phase)."""
     out = {}
     for name, value in demo.arrays().items():
@@ -44,10 +44,13 @@ def _canonical(demo: Demo) -> dict[str, np.ndarray]:
     return out
 
 
-def _demo_attrs(demo: Demo) -> dict:
+def demo_attrs(demo: Demo) -> dict:
     fps = float(demo.fps) if isinstance(demo.fps, (int, float, np.number)) else demo.fps  # a bad one is reported
     return {"object": demo.object, "source": demo.source, "fps": fps, "schema_version": SCHEMA_VERSION,
             "units": json.dumps(UNITS)}
+
+
+_canonical, _demo_attrs = canonical_arrays, demo_attrs  # the names the fuzz tests import
 
 
 def check_demos(demos: list[Demo], catalogue: dict | None, where: str, layout: GloveLayout | None = None) -> list[str]:
@@ -68,7 +71,7 @@ def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where:
         if demo.demo_id in seen:
             problems.append(f"{where}:{demo.demo_id}: expected unique demo ids, found a duplicate")
         seen.add(demo.demo_id)
-        problems += check_demo(_canonical(demo), _demo_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
+        problems += check_demo(canonical_arrays(demo), demo_attrs(demo), f"{where}:{demo.demo_id}", layout, catalogue)
         for key, value in demo.extras.items():
             if not DEMO_ID.match(key) or not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
                 problems.append(f"{where}:{demo.demo_id}/extras/{key}: expected a numeric array under a plain name, "
@@ -78,10 +81,10 @@ def _check_demos(demos: list[Demo], catalogue: dict, layout: GloveLayout, where:
 
 def _write_demo(demos_group: h5py.Group, demo: Demo) -> None:
     g = demos_group.create_group(demo.demo_id)
-    for name, arr in _canonical(demo).items():
+    for name, arr in canonical_arrays(demo).items():
         lzf = "lzf" if name.startswith("tactile") else None
         g.create_dataset(name, data=arr, compression=lzf)
-    g.attrs.update(_demo_attrs(demo))
+    g.attrs.update(demo_attrs(demo))
     if demo.extras:
         ex = g.create_group("extras")
         for key, value in demo.extras.items():

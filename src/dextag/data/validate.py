@@ -180,7 +180,7 @@ def read_raw(path: str | Path, problems: list[str]) -> RawFile | None:
                 problems.append(f"{path}:/@schema_version: expected {SCHEMA_VERSION}, found {root.get('schema_version')!r}")
             try:
                 raw.catalogue = json.loads(root.get("catalogue", "null"))
-            except (TypeError, json.JSONDecodeError):
+            except (TypeError, json.JSONDecodeError, RecursionError):
                 raw.catalogue = None
             cat_problems = check_catalogue(raw.catalogue, f"{path}:/catalogue")
             if cat_problems:

@@ -126,6 +126,47 @@ def export_teacher(run: Path, path: Path) -> Path:
     return _export(module, inputs, path, manifest)
 
 
+MANIFEST_INPUTS = {"student": ("student", "student_future", "student_points"), "teacher": ("obs", "future")}
+
+
+def load_manifest(mpath: Path) -> dict:
+    """The manifest `dextag export` wrote beside a model, checked field by field (an edited or foreign file is a
+    one-line `DextagError` naming it and the field, never a traceback later in the control loop)."""
+    from dextag.utils.json_file import read_json
+
+    manifest = read_json(mpath, "the manifest written by `dextag export`")
+
+    def fail(field: str, expected: str, found) -> None:
+        raise DextagError(f"{mpath}:{field}: expected {expected}, found {str(found)[:60]}")
+
+    if not isinstance(manifest, dict):
+        fail("/", "a JSON object", type(manifest).__name__)
+    if manifest.get("schema_version") != MANIFEST_SCHEMA_VERSION:
+        fail("schema_version", str(MANIFEST_SCHEMA_VERSION), repr(manifest.get("schema_version")))
+    if manifest.get("joint_names") != list(JOINT_NAMES):
+        fail("joint_names", "the 27 xArm7 + WUJI joints in order", "another list")
+    kind = manifest.get("kind")
+    if kind not in MANIFEST_INPUTS:
+        fail("kind", " or ".join(map(repr, MANIFEST_INPUTS)), repr(kind))
+    inputs = manifest.get("inputs")
+    if not (isinstance(inputs, list) and all(isinstance(i, dict) and isinstance(i.get("name"), str)
+                                             and isinstance(i.get("shape"), list)
+                                             and all(isinstance(d, int) for d in i["shape"]) for i in inputs)):
+        fail("inputs", "a list of {name, shape: [ints]}", repr(inputs))
+    names = tuple(i["name"] for i in inputs)
+    if names != MANIFEST_INPUTS[kind]:
+        fail("inputs", f"the inputs of a {kind} model {list(MANIFEST_INPUTS[kind])}", list(names))
+    points = next((i["shape"] for i in inputs if i["name"] == "student_points"), None)
+    if points is not None and not (len(points) == 3 and points[1] > 0 and points[2] == 3):
+        fail("inputs/student_points/shape", "[-1, N > 0, 3]", points)
+    space = manifest.get("action_space")
+    if not (isinstance(space, dict) and all(isinstance(space.get(k), list) and len(space[k]) == N_ACTIONS
+                                            and all(isinstance(v, (int, float)) for v in space[k])
+                                            for k in ("ctrl_low", "ctrl_high"))):
+        fail("action_space", f"ctrl_low and ctrl_high of {N_ACTIONS} numbers", repr(space))
+    return manifest
+
+
 class OnnxPolicy:
     """onnxruntime session + manifest. `__call__(obs {name: (1, …)}) -> (27,)` normalised actions."""
 
@@ -133,16 +174,7 @@ class OnnxPolicy:
         import onnxruntime as ort
 
         self.path = Path(path)
-        mpath = self.path.with_suffix(".json")
-        try:
-            self.manifest = json.loads(mpath.read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            raise DextagError(f"{mpath}: expected the manifest written by `dextag export`, found {err}") from None
-        if self.manifest.get("schema_version") != MANIFEST_SCHEMA_VERSION:
-            raise DextagError(f"{mpath}:schema_version: expected {MANIFEST_SCHEMA_VERSION}, "
-                              f"found {self.manifest.get('schema_version')!r}")
-        if self.manifest.get("joint_names") != list(JOINT_NAMES):
-            raise DextagError(f"{mpath}:joint_names: expected the 27 xArm7 + WUJI joints in order, found another list")
+        self.manifest = load_manifest(self.path.with_suffix(".json"))
         try:
             opts = ort.SessionOptions()
             opts.intra_op_num_threads = 1  # batch-1 control-loop inference: one thread has the lowest latency

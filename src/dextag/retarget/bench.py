@@ -17,11 +17,12 @@ from dextag.geometry import mat_to_quat
 from dextag.kinematics.chain import XARM_HOME
 from dextag.retarget.reference import RetargetConfig, default_chains, retarget_arm_batch, retarget_demos, retarget_hand
 from dextag.utils.bench import record
+from dextag.utils.cli_values import named, positive_int
 
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="dextag bench retarget", description=__doc__)
-    p.add_argument("--frames", type=int, default=2000)
+    p.add_argument("--frames", type=named(positive_int, "--frames"), default=2000)
     p.add_argument("--data", default=None, help="a dataset: benchmark on its demos instead of random frames")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--seed", type=int, default=0)

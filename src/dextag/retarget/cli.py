@@ -17,6 +17,7 @@ import tyro
 
 from dextag.errors import DextagError
 from dextag.retarget.reference import RetargetConfig, retarget_dataset
+from dextag.utils.io_guard import check_output
 
 
 @dataclass
@@ -36,8 +37,7 @@ def main(argv: list[str]) -> int:
     args = tyro.cli(RetargetArgs, args=argv, prog="dextag retarget")
     if not args.input.exists():
         raise DextagError(f"{args.input}: expected a dataset file, found nothing")
-    if args.out.resolve() == args.input.resolve():
-        raise DextagError(f"{args.out}: expected an output path different from the input")
+    check_output(args.out, [args.input])
     summary = retarget_dataset(args.input, args.out, args.cfg)
     bad = {k: v["unreachable_frames"] for k, v in summary["demos"].items() if v["unreachable_frames"]}
     print(json.dumps({"out": str(args.out), "demos": len(summary["demos"]),

@@ -381,7 +381,7 @@ def retarget_dataset(path_in, path_out, cfg: RetargetConfig = RetargetConfig(), 
     if bar is not None:
         bar.close()
     write_dataset(path_out, demos, background=ds.background, catalogue=ds.catalogue,
-                  calibration={k: v for k, v in ds.calibration.items()})
+                  calibration={k: v for k, v in ds.calibration.items()}, source=path_in)
     for key in ("unreachable_frames", "arm_table_frames"):
         summary[key] = int(sum(d[key] for d in summary["demos"].values()))
     summary["tip_residual_mean_mm"] = round(float(np.mean([d["tip_residual_mean_mm"] for d in summary["demos"].values()])), 2)

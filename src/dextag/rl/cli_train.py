@@ -12,6 +12,7 @@ flag on top of it (`--env.rewards.tactile-prox 0.5`, `--env.terminations.table-f
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Annotated
 
 import torch
@@ -19,6 +20,7 @@ import tyro
 
 from dextag.errors import DextagError
 from dextag.rl.config import TrainConfig
+from dextag.rl.run_dir import CONFIG_FILE
 from dextag.rl.tasks import BASELINES, DEFAULT_PRESET, PRESETS, TASKS, config_from_argv
 from dextag.rl.train import resume, train
 
@@ -58,6 +60,11 @@ def main(argv: list[str]) -> int:
         if given:
             raise DextagError(f"--resume: expected no other options (the run's config is reused), found {', '.join(given)}")
         args = tyro.cli(ResumeCommand, args=argv, prog="dextag train")
+        if not Path(args.resume, CONFIG_FILE).is_file():
+            raise DextagError(f"{args.resume}: expected a run folder of `dextag train` (with {CONFIG_FILE}), found "
+                              f"{'no such folder' if not Path(args.resume).exists() else 'none'}")
+        if args.threads is not None and args.threads < 1:
+            raise DextagError(f"--threads: expected an integer >= 1, found {args.threads}")
         if args.threads:
             torch.set_num_threads(args.threads)
         run = resume(args.resume, progress=not args.quiet)
@@ -68,6 +75,8 @@ def main(argv: list[str]) -> int:
                                    f"Baselines: {', '.join(BASELINES)}.")
         if cmd.threads:
             torch.set_num_threads(cmd.threads)
+        if cmd.threads is not None and cmd.threads < 1:
+            raise DextagError(f"--threads: expected an integer >= 1, found {cmd.threads}")
         if not cmd.cfg.refs:
             raise DextagError("--refs: expected a reference HDF5 file (retargeted demos), found nothing")
         run = train(cmd.cfg, cmd.out, progress=not cmd.quiet)

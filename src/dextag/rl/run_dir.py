@@ -22,6 +22,7 @@ import torch
 
 from dextag.errors import DextagError
 from dextag.utils.atomic import atomic_path
+from dextag.utils.io_guard import check_output
 
 CONFIG_FILE = "config.json"
 DISTILL_CONFIG_FILE = "distill_config.json"
@@ -37,21 +38,35 @@ def checkpoint_dir(run: Path) -> Path:
     return Path(run) / CHECKPOINT_DIR
 
 
-def save_checkpoint(run: Path, state: dict, iterations: int, keep: int | None = KEEP, prefix: str = "model") -> Path:
-    """Write `<prefix>_<iterations>.pt` and `last.pt` atomically (never a half-written file); returns the former.
+def save_checkpoint(run: Path, state: dict, iterations: int, keep: int | None = KEEP, prefix: str = "model",
+                    periodic: bool = True) -> Path:
+    """Write `<prefix>_<iterations>.pt` and `last.pt` atomically (never a half-written file); returns the former
+    (`periodic=False`: only `last.pt`, e.g. the untrained weights a new run saves at once, and returns it).
 
     Older `<prefix>_*.pt` beyond the newest `keep` are removed (`keep=None`: all are kept).
     """
     folder = checkpoint_dir(run)
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{prefix}_{iterations:06d}.pt"
-    for target in (path, folder / LAST):
+    path = folder / f"{prefix}_{iterations:06d}.pt" if periodic else folder / LAST
+    for target in dict.fromkeys((path, folder / LAST)):
         with atomic_path(target) as tmp:
             torch.save(state, tmp)
     if keep is not None:
         for old in sorted(folder.glob(f"{prefix}_*.pt"))[:-keep]:
             old.unlink()
     return path
+
+
+def has_checkpoint(run: Path) -> bool:
+    return (checkpoint_dir(run) / LAST).is_file()
+
+
+def check_run_folder(run: Path) -> None:
+    """`run` can hold a new training: not a file, in a writable folder, and no trained run in it (a folder whose
+    run died before its first checkpoint is reused: nothing in it is worth keeping)."""
+    check_output(run, folder=True)
+    if (Path(run) / CONFIG_FILE).exists() and has_checkpoint(run):
+        raise DextagError(f"{run}: a run already exists here; use --resume {run} or another --out")
 
 
 def load_checkpoint(path: Path, map_location: str = "cpu", keys: tuple[str, ...] = TEACHER_KEYS,

@@ -19,6 +19,7 @@ import math
 import os
 import random
 import signal
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -28,9 +29,12 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
+from dextag.data.references import check_references
 from dextag.errors import DextagError
 from dextag.rl.config import CONFIG_FORMAT, TrainConfig, config_to_dict, load_config, rsl_rl_cfg
-from dextag.rl.run_dir import CONFIG_FILE, append_progress, load_checkpoint, save_checkpoint, truncate_progress
+from dextag.rl.config_values import check_train_values
+from dextag.rl.run_dir import (CONFIG_FILE, append_progress, check_run_folder, has_checkpoint, load_checkpoint,
+                               save_checkpoint, truncate_progress)
 from dextag.utils.atomic import write_text_atomic
 
 PROGRESS_FIELDS = ("iteration", "env_steps", "wall_s", "steps_per_s", "mean_reward", "mean_episode_length",
@@ -247,18 +251,28 @@ def build_runner(cfg: TrainConfig, run: Path, mode: str = "train") -> TeacherRun
 def train(cfg: TrainConfig, run: Path | None = None, progress: bool = True) -> Path:
     """Train a new run in `run` (default `runs/<task>__<variant>__s<seed>__<time>`); returns its path."""
     cfg.check()
+    check_train_values(cfg)
     run = Path(run) if run is not None else default_run_dir(cfg)
-    if _rank() == 0:  # torchrun: rank 0 owns the run folder
-        if (run / CONFIG_FILE).exists():
-            raise DextagError(f"{run}: a run already exists here; use --resume {run} or another --out")
-        run.mkdir(parents=True, exist_ok=True)
-        write_config(run, cfg, rsl_rl_cfg(cfg, run_name=run.name))
+    # everything that can fail on bad input (references, env, init weights) before the run folder exists, and a
+    # checkpoint at once: no folder is left that can neither be resumed nor restarted
+    check_run_folder(run)
+    _check_refs(cfg)
     runner = build_runner(cfg, run)
     if cfg.init_from:
         init_weights(runner, Path(cfg.init_from))
+    if _rank() == 0:  # torchrun: rank 0 owns the run folder
+        run.mkdir(parents=True, exist_ok=True)
+        write_config(run, cfg, rsl_rl_cfg(cfg, run_name=run.name))
+        save_checkpoint(run, runner.state(), 0, periodic=False)
     with _sigterm_as_interrupt():
         runner.learn(cfg.resolved_budget().iterations, progress=progress)
     return run
+
+
+def _check_refs(cfg: TrainConfig) -> None:
+    """The references dextag's env reads, checked before anything is built (a test env factory reads its own)."""
+    if cfg.env_factory == TrainConfig.env_factory:
+        check_references(cfg.refs)
 
 
 def init_weights(runner: TeacherRunner, source: Path) -> None:
@@ -275,8 +289,19 @@ def resume(run: Path, progress: bool = True) -> Path:
     """Continue `run` from its last checkpoint with its saved config, up to the budget's iteration count."""
     run = Path(run)
     cfg = load_config(run / CONFIG_FILE)
+    cfg.check()
+    check_train_values(cfg, str(run / CONFIG_FILE))
+    _check_refs(cfg)
     runner = build_runner(cfg, run)
-    runner.restore(run)
+    if has_checkpoint(run):
+        runner.restore(run)
+    else:  # killed before its first checkpoint: start it again from iteration 0, same config
+        print(f"{run}: no checkpoint yet, training restarts from iteration 0", file=sys.stderr)
+        runner._truncate_progress()
+        if cfg.init_from:
+            init_weights(runner, Path(cfg.init_from))
+        if _rank() == 0:
+            save_checkpoint(run, runner.state(), 0, periodic=False)
     with _sigterm_as_interrupt():
         runner.learn(cfg.resolved_budget().iterations, progress=progress)
     return run

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import ast
 import json
+import math
 import re
 import sys
 from dataclasses import dataclass, field
@@ -50,7 +51,9 @@ from dextag.data.demo import Demo
 from dextag.data.importers.mano import (MANO_DISTAL_JOINTS, forward_kinematics, global_rotations, load_mano_skeleton,
                                        palm_frame)
 from dextag.data.store import write_dataset
+from dextag.data.validate import short
 from dextag.errors import DextagError
+from dextag.utils.io_guard import check_output
 from dextag.geometry import inverse_transform_points, mat_to_quat, quat_conj, quat_mul, quat_slerp, quat_to_mat
 
 OAKINK2_FPS = 120.0
@@ -85,6 +88,25 @@ class OakInk2Config:
     """Longest object-pose gap (source frames) that is interpolated; longer gaps skip the primitive."""
     limit: int | None = None
     """At most this many primitives per category (in file order)."""
+
+
+def check_config(cfg: OakInk2Config) -> None:
+    """Each option of the import, one line for the first bad one."""
+    def fail(flag: str, expected: str, found) -> None:
+        raise DextagError(f"--{flag}: expected {expected}, found {short(found)}")
+
+    if not (isinstance(cfg.fps, (int, float)) and math.isfinite(cfg.fps) and 0 < cfg.fps <= 1000):
+        fail("fps", "a rate in (0, 1000] Hz", cfg.fps)
+    if not (math.isfinite(cfg.mesh_scale) and cfg.mesh_scale > 0):
+        fail("mesh-scale", "a positive factor", cfg.mesh_scale)
+    if not all(math.isfinite(v) for v in cfg.origin_xy):
+        fail("origin-xy", "two finite numbers (m)", cfg.origin_xy)
+    if cfg.max_gap_frames < 0:
+        fail("max-gap-frames", "a frame count >= 0", cfg.max_gap_frames)
+    if cfg.limit is not None and cfg.limit < 1:
+        fail("limit", "at least 1 primitive per category", cfg.limit)
+    if not cfg.categories:
+        fail("categories", "at least one category", cfg.categories)
 
 
 @dataclass(frozen=True)
@@ -128,7 +150,7 @@ def object_names(root: Path) -> dict[str, str]:
     try:
         desc = json.loads(path.read_text())
         return {str(k): str(v["obj_name"]) for k, v in desc.items()}
-    except (OSError, ValueError, TypeError, KeyError) as err:
+    except (OSError, ValueError, TypeError, KeyError, AttributeError, RecursionError) as err:
         raise DextagError(f"{path}: expected {{obj_id: {{obj_id, obj_name}}}}, found unreadable content ({err!r:.80})") from None
 
 
@@ -159,7 +181,7 @@ def list_primitives(root: Path, categories: tuple[str, ...]) -> list[Primitive]:
     for path in sorted(program_dir.glob("*.json")):
         try:
             program = json.loads(path.read_text())
-        except (OSError, ValueError) as err:
+        except (OSError, ValueError, RecursionError) as err:
             raise DextagError(f"{path}: expected program_info JSON, found unreadable content ({err!r:.60})") from None
         for index, (key, info) in enumerate(program.items()):
             where = f"{path}:{key}"
@@ -190,6 +212,14 @@ def read_annotation(path: Path) -> dict:
     for key, kind in (("mocap_frame_id_list", list), ("obj_transf", dict), ("raw_mano", dict)):
         if not isinstance(anno.get(key), kind):
             raise DextagError(f"{path}:{key}: expected a {kind.__name__}, found {type(anno.get(key)).__name__}")
+    fids = anno["mocap_frame_id_list"]
+    if not all(isinstance(f, (int, np.integer)) and not isinstance(f, bool) for f in fids):
+        raise DextagError(f"{path}:mocap_frame_id_list: expected integer frame ids, found {short(fids)}")
+    steps = np.diff(np.asarray(fids, np.int64))
+    if (steps <= 0).any():
+        k = int(np.argmax(steps <= 0))
+        raise DextagError(f"{path}:mocap_frame_id_list: expected increasing frame ids, found {fids[k + 1]} "
+                          f"after {fids[k]} at index {k + 1}")
     return anno
 
 
@@ -433,10 +463,15 @@ def import_main(argv: list[str]) -> int:
 
     args = tyro.cli(Args, args=argv, prog="dextag data import --format oakink2")
     args.categories = tuple(c for item in args.categories for c in item.split(",") if c)  # cup,spoon or cup spoon
+    check_output(args.out, [args.root, args.mano_model])
+    check_config(args)
     report = import_oakink2(args)
-    write_dataset(args.out, report.demos, catalogue=report.catalogue)
     for line in report.skipped:
         print(f"skipped: {line}", file=sys.stderr)
+    if not report.demos:  # a file of 0 demos would look like a successful import
+        raise DextagError(f"{report.skipped[0] if report.skipped else args.root} (every one of the "
+                          f"{len(report.skipped)} primitives was skipped; nothing written)")
+    write_dataset(args.out, report.demos, catalogue=report.catalogue, source=args.root)
     counts = {c: sum(d.object.split("-")[0] == c for d in report.demos) for c in args.categories}
     print(f"{args.out}: {len(report.demos)} demos {counts} at {args.fps:g} Hz, keypoints from "
           f"{report.keypoint_source}, {len(report.skipped)} skipped")

@@ -24,7 +24,8 @@ from dextag.data.demo import PHASES, Demo
 from dextag.data.recording import Streams, check_streams, read_recording
 from dextag.data.timesync import (Bracket, bracket, check_monotonic, covered_intervals, filled, grid_pieces,
                                   interp_linear, interp_nearest, interp_slerp, intersect_intervals, sort_unique)
-from dextag.data.validate import short
+from dextag.data.store import canonical_arrays, demo_attrs
+from dextag.data.validate import check_demo, short
 from dextag.errors import DextagError
 from dextag.glove.layout import GloveLayout, load_layout
 from dextag.utils.json_file import read_json
@@ -193,6 +194,10 @@ def import_streams(s: Streams, cfg: ImportConfig | None = None, background: np.n
     if len(demos) > 1:
         for k, demo in enumerate(demos):
             demo.demo_id = f"{s.demo_id}-{k}"
+    for demo in demos:  # faults are the recording's: named here, not at the output that is never written
+        problems = check_demo(canonical_arrays(demo), demo_attrs(demo), f"{where}:{demo.demo_id}", layout)
+        if problems:
+            raise DextagError(problems[0] + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""))
     return demos
 
 
