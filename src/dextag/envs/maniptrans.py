@@ -38,8 +38,9 @@ Documented differences from ManipTrans (each a field of `ManipTransConfig`, or o
   training (True is refused);
 - the imitator is pre-trained per object on all of that object's references (ManipTrans: one imitator on ~6-7k
   hand motions), at `imitator_budget` env steps (default: the residual policy's budget);
-- networks, PPO and budget per policy are the shared task preset's (both methods), not ManipTrans' rl_games
-  settings; the learner's reward scale and table-force curriculum are the shared env factory's;
+- networks and PPO are the shared task preset's (both methods), not ManipTrans' rl_games settings; the learner's
+  reward scale and table-force curriculum are the shared env factory's; the budget per policy is the preset's times
+  `budget_ratio` = 380/614, the ratio of the paper's per-policy budgets (ManipTrans 380 M, dextag 614 M env steps);
 - velocity and power reward terms are not used (our `SimState` carries no joint torques).
 """
 
@@ -108,7 +109,10 @@ class ManipTransConfig:
     """residual stage: run folder of the pre-trained imitator (None: no imitator, the residual acts alone)"""
     residual_gain: float = 2.0  # action = imitator + gain * residual (ManipTrans: x2)
     imitator_action: Literal["mean"] = "mean"  # ManipTrans adds the residual to a sample of the imitator's Gaussian
-    imitator_budget: str | None = None  # imitator pre-training env steps (None: the run's budget)
+    # env steps of a ManipTrans policy per env step of a dextag one: the paper's per-policy budgets, 380 M vs 614 M
+    # (8 h vs 24 h on an L40S, "not compute-matched"); applied to the residual and the imitator (1: the same budget)
+    budget_ratio: float = 380.0 / 614.0
+    imitator_budget: str | None = None  # imitator pre-training budget (None: the run's, times budget_ratio)
     imitator_decay_frames: float = 128000.0  # T of the imitator's tightening (residual: schedule.decay_frames)
     schedule: ManipTransSchedule = field(default_factory=ManipTransSchedule)
     contact_miss: bool = True  # the contact-miss termination (residual stage)
@@ -120,6 +124,8 @@ class ManipTransConfig:
         if self.physics_curriculum:
             raise DextagError("maniptrans:physics_curriculum: expected False (the CPU backend copies the model when "
                               "it is built: gravity and friction cannot ramp during training), found True")
+        if not 0 < self.budget_ratio <= 10:
+            raise DextagError(f"maniptrans:budget_ratio: expected a ratio in (0, 10], found {self.budget_ratio}")
         if self.contact_miss_frames < 1 or self.contact_miss_dist < 0:
             raise DextagError(f"maniptrans:contact_miss: expected frames >= 1 and dist >= 0, found "
                               f"{self.contact_miss_frames}, {self.contact_miss_dist}")

@@ -16,9 +16,17 @@ Pipeline (each step is a dextag command):
 Methods (same env factory, physics, references, learner and budget): `dextag` = the retargeter's training
 config with the tactile rewards removed (`variant no_tactile`; OakInk2 has no glove signal); `maniptrans` =
 the same config with exactly the fields of `dextag.rl.tasks.MANIPTRANS_FIELDS` changed (its rewards and
-contact term, no tactile input, RSI span, termination tightening). Groups: the object's references in a seeded shuffled order cut
+contact term, no tactile input, RSI span, its training terminations), trained in ManipTrans' two stages: one hand
+imitator per object, pre-trained without the object on all of that object's trajectories (`imitator_key`; its
+hours are reported on their own line and added to the baseline's aggregate hours), then one residual policy per
+group on top of the frozen imitator. Groups: the object's references in a seeded shuffled order cut
 into consecutive chunks of n (the last chunk may be smaller); identical groups (n >= count) are
 trained once. Every group's result is saved as it finishes (`<out>/groups/*.json`), so a rerun resumes.
+
+Outputs: `scaling.md` (the table, the open-loop replay floor per object, the n = 1 sanity gate: a method that does not
+beat the floor at n = 1 is flagged), `scaling.csv`, `scaling.json` (`n`: the group sizes used, `rows` with
+`values` / `floor` / `delta` / `hours`, `imitator_hours`), `scaling.png` (completion vs n per method and object, the
+floor dashed).
 """
 
 from __future__ import annotations
@@ -45,9 +53,9 @@ from dextag.errors import DextagError
 from dextag.eval.teacher import evaluate_run
 from dextag.rl.config import TrainConfig
 from dextag.rl.run_dir import CONFIG_FILE
-from dextag.rl.tasks import BASELINES, DEFAULT_PRESET, config_from_argv
+from dextag.rl.tasks import BASELINES, DEFAULT_PRESET, config_from_argv, maniptrans_imitator
 from dextag.rl.train import resume, train
-from dextag.utils.atomic import write_text_atomic
+from dextag.utils.atomic import atomic_path, write_text_atomic
 
 METHODS = {"dextag": "dextag (ours)", "maniptrans": "ManipTrans-style"}  # method -> label
 PAPER_TABLE = {  # Table "Scaling on OakInk2" (completion %, n = 1, 5, 10, all), for the note
@@ -145,10 +153,22 @@ def relative_change(first: float, last: float) -> float:
     return (last - first) / first if first else float("nan")
 
 
+def floor_by_object(results: list[GroupResult], objects: list[str]) -> dict[str, float]:
+    """Mean open-loop replay completion over each object's trajectories (any group's evaluation of them)."""
+    out = {}
+    for obj in objects:
+        values = {i: c for r in results if r.object == obj for i, c in r.floor.items()}
+        out[obj] = sum(values.values()) / len(values) if values else float("nan")
+    return out
+
+
 def build_table(results: list[GroupResult], methods: list[str], objects: list[str], sizes: list[int | str],
-                counts: dict[str, int], groups_of: Callable[[str, int | str], list[list[str]]]) -> list[dict]:
-    """Rows {method, object ('avg' for the weighted average), values per n (fraction), delta, hours per n}."""
+                counts: dict[str, int], groups_of: Callable[[str, int | str], list[list[str]]],
+                extra_hours: dict[str, float] | None = None) -> list[dict]:
+    """Rows {method, object ('avg' for the weighted average), values per n (fraction), floor (the open-loop replay
+    completion of the row's trajectories), delta, hours per n (+ `extra_hours[method]`, e.g. the imitators)}."""
     by_key = {group_key(r.method, r.object, r.ids): r for r in results}
+    floors = floor_by_object(results, objects)
     rows = []
     for method in methods:
         cells: dict[str, dict[str, float]] = {o: {} for o in objects}
@@ -160,13 +180,13 @@ def build_table(results: list[GroupResult], methods: list[str], objects: list[st
                 done = [g for g in groups if g is not None]
                 cells[obj][str(n)] = mean_completion(done) if len(done) == len(groups) else float("nan")
                 h += sum(g.train_hours for g in done)
-            hours[str(n)] = h
+            hours[str(n)] = h + (extra_hours or {}).get(method, 0.0)
         for obj in objects:
             rows.append({"method": method, "object": obj, "values": cells[obj], "count": counts[obj],
-                         "delta": _delta(cells[obj], sizes)})
+                         "floor": floors[obj], "delta": _delta(cells[obj], sizes)})
         avg = {str(n): weighted_average({o: cells[o][str(n)] for o in objects}, counts) for n in sizes}
         rows.append({"method": method, "object": "avg", "values": avg, "count": sum(counts[o] for o in objects),
-                     "delta": _delta(avg, sizes), "hours": hours})
+                     "floor": weighted_average(floors, counts), "delta": _delta(avg, sizes), "hours": hours})
     return rows
 
 
@@ -180,15 +200,16 @@ def _pct(x: float) -> str:
 
 def format_table(rows: list[dict], sizes: list[int | str]) -> str:
     """Markdown in the paper's layout: completion (%) per object and n, Δ from the first to the last n."""
-    head = "| method | object | trajectories | " + " | ".join(f"n={n}" for n in sizes) + " | Δ |"
-    lines = [head, "|" + "---|" * (len(sizes) + 4)]
+    head = "| method | object | trajectories | " + " | ".join(f"n={n}" for n in sizes) + " | Δ | replay floor |"
+    lines = [head, "|" + "---|" * (len(sizes) + 5)]
     for r in rows:
         label = METHODS.get(r["method"], r["method"])
         obj = "*avg. (traj.-weighted)*" if r["object"] == "avg" else r["object"]
         delta = "—" if math.isnan(r["delta"]) else f"{100 * r['delta']:+.1f}%"
         lines.append(f"| {label} | {obj} | {r['count']} | " + " | ".join(_pct(r["values"][str(n)]) for n in sizes)
-                     + f" | {delta} |")
-    lines += ["", "Aggregate training hours (all groups of all objects, this machine):", "",
+                     + f" | {delta} | {_pct(r.get('floor', float('nan')))} |")
+    lines += ["", "Aggregate training hours (all groups of all objects, this machine; the baseline's include its "
+              "imitators):", "",
               "| method | " + " | ".join(f"n={n}" for n in sizes) + " |", "|" + "---|" * (len(sizes) + 1)]
     for r in rows:
         if r["object"] == "avg":
@@ -200,19 +221,16 @@ def format_table(rows: list[dict], sizes: list[int | str]) -> str:
 def table_csv(rows: list[dict], sizes: list[int | str]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["method", "object", "trajectories", *[f"n={n}" for n in sizes], "delta", "hours_by_n"])
+    w.writerow(["method", "object", "trajectories", *[f"n={n}" for n in sizes], "delta", "floor", "hours_by_n"])
     for r in rows:
         w.writerow([r["method"], r["object"], r["count"], *[f"{r['values'][str(n)]:.4f}" for n in sizes],
-                    f"{r['delta']:.4f}", json.dumps(r.get("hours", {}))])
+                    f"{r['delta']:.4f}", f"{r.get('floor', float('nan')):.4f}", json.dumps(r.get("hours", {}))])
     return buf.getvalue()
 
 
 def floor_line(results: list[GroupResult], objects: list[str], counts: dict[str, int]) -> str:
     """Mean open-loop replay completion per object (the floor a policy must beat), from any group results."""
-    per_object = {}
-    for obj in objects:
-        values = {i: c for r in results if r.object == obj for i, c in r.floor.items()}
-        per_object[obj] = sum(values.values()) / len(values) if values else float("nan")
+    per_object = floor_by_object(results, objects)
     avg = weighted_average(per_object, counts)
     return ("Open-loop replay floor (reference joints commanded, same limits): "
             + ", ".join(f"{o} {_pct(c)}" for o, c in per_object.items()) + f", avg {_pct(avg)}.")
@@ -234,14 +252,94 @@ def trend_note(rows: list[dict], sizes: list[int | str]) -> str:
     return "\n".join(out)
 
 
+def floor_gate(rows: list[dict], sizes: list[int | str]) -> str:
+    """The sanity gate: at the first n (1) each method's average must beat the open-loop replay floor."""
+    first = str(sizes[0])
+    out = []
+    for r in rows:
+        if r["object"] != "avg":
+            continue
+        value, floor = r["values"][first], r["floor"]
+        if math.isnan(value) or math.isnan(floor):
+            verdict = "not measured"
+        else:
+            verdict = ("beats the floor" if value > floor
+                       else "does NOT beat the floor: investigate before reading the table")
+        out.append(f"Sanity gate, n = {first}: {r['method']} avg {_pct(value)} vs replay floor {_pct(floor)} "
+                   f"-> {verdict}.")
+    return "\n".join(out)
+
+
+def plot_scaling(rows: list[dict], sizes: list[int | str], path: Path) -> None:
+    """Completion (%) vs n per method: one panel per object and the trajectory-weighted average, the replay floor
+    dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    fig, axes = plt.subplots(1, len(objects), figsize=(3.2 * len(objects), 3.0), squeeze=False, sharey=True)
+    x = list(range(len(sizes)))
+    for ax, obj in zip(axes[0], objects):
+        for r in (r for r in rows if r["object"] == obj):
+            ax.plot(x, [100 * r["values"][str(n)] for n in sizes], marker="o",
+                    label=METHODS.get(r["method"], r["method"]))
+        floor = next(r["floor"] for r in rows if r["object"] == obj)
+        if not math.isnan(floor):
+            ax.axhline(100 * floor, color="gray", linestyle="--", label="replay floor")
+        ax.set_xticks(x, [str(n) for n in sizes])
+        ax.set_xlabel("trajectories per policy (n)")
+        ax.set_title("avg (traj.-weighted)" if obj == "avg" else obj)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("Trajectory Completion (%)")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
 # --- training and evaluation of one group --------------------------------------------------------------
 
-def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path) -> TrainConfig:
+def train_config(cfg: ScalingConfig, method: str, obj: str, split: Path, imitator_run: str | None = None
+                 ) -> TrainConfig:
     """The TrainConfig of one group's policy: the base config on `obj`'s whole demos without tactile
-    guidance (OakInk2 has no glove signal), turned into the method (`dextag.rl.tasks.BASELINES`)."""
+    guidance (OakInk2 has no glove signal), turned into the method (`dextag.rl.tasks.BASELINES`); the
+    ManipTrans residual sits on the imitator of `imitator_run`."""
     env = dataclasses.replace(cfg.train.env, object=obj, phases=(), variant="no_tactile")
     base = dataclasses.replace(cfg.train, task=obj, split=str(split), env=env)
-    return BASELINES[method](base) if method in BASELINES else base
+    if method not in BASELINES:
+        return base
+    out = BASELINES[method](base)
+    if imitator_run is not None:
+        out = dataclasses.replace(out, maniptrans=dataclasses.replace(out.maniptrans, imitator_run=imitator_run))
+    return out
+
+
+def imitator_key(obj: str, ids: list[str]) -> str:
+    return group_key("imitator", obj, ids)
+
+
+def run_imitator(cfg: ScalingConfig, obj: str, ids: list[str]) -> dict:
+    """Pre-train (or resume, or read back) ManipTrans' hand imitator of `obj` on `ids` (every trajectory of the
+    object, hand motion only); returns {run, train_hours, ids}."""
+    key = imitator_key(obj, ids)
+    result_path = cfg.out / "groups" / f"{key}.json"
+    if result_path.exists():
+        return json.loads(result_path.read_text())
+    run = cfg.runs / key
+    split = run.parent / f"{key}.split.json"
+    write_text_atomic(split, json.dumps({"train": ids, "eval": ids}))
+    tcfg = maniptrans_imitator(train_config(cfg, "maniptrans", obj, split))
+    start = time.perf_counter()
+    if (run / CONFIG_FILE).exists():
+        resume(run, progress=sys.stderr.isatty())
+    else:
+        train(tcfg, run, progress=sys.stderr.isatty())
+    result = {"object": obj, "ids": list(ids), "run": str(run), "train_hours": (time.perf_counter() - start) / 3600.0}
+    write_text_atomic(result_path, json.dumps(result, indent=1))
+    return result
 
 
 def evaluate_group(run: Path) -> tuple[dict[str, float], dict[str, float]]:
@@ -263,7 +361,11 @@ def run_group(cfg: ScalingConfig, method: str, obj: str, ids: list[str]) -> Grou
     run = cfg.runs / key
     split = run.parent / f"{key}.split.json"
     write_text_atomic(split, json.dumps({"train": ids, "eval": ids}))
-    tcfg = train_config(cfg, method, obj, split)
+    imitator = None
+    if method == "maniptrans":  # its residual sits on the object's pre-trained hand imitator
+        every = reference_ids(Path(cfg.train.refs), [obj], cfg.max_per_object)[obj]
+        imitator = run_imitator(cfg, obj, every)["run"]
+    tcfg = train_config(cfg, method, obj, split, imitator)
     start = time.perf_counter()
     if (run / CONFIG_FILE).exists():
         resume(run, progress=sys.stderr.isatty())
@@ -316,7 +418,15 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
                         seen.add(key)
                         jobs.append((method, obj, group))
     results = [runner(cfg, m, o, g) for m, o, g in tqdm(jobs, desc="scaling groups", file=sys.stderr)]
-    rows = build_table(results, methods, objects, sizes, counts, groups_of)
+    imitator_hours = {}
+    for obj in objects:
+        path = cfg.out / "groups" / f"{imitator_key(obj, ids[obj])}.json"
+        if "maniptrans" in methods and path.exists():
+            imitator_hours[obj] = float(json.loads(path.read_text())["train_hours"])
+    rows = build_table(results, methods, objects, sizes, counts, groups_of,
+                       extra_hours={"maniptrans": sum(imitator_hours.values())})
+    imitator_line = ("ManipTrans hand imitators (one per object, all its trajectories, no object), training hours: "
+                     + ", ".join(f"{o} {h:.3f}" for o, h in imitator_hours.items()) + "." if imitator_hours else "")
     report = "\n\n".join([
         "# Scaling multi-trajectory fitting (OakInk2 format)",
         f"References: `{cfg.train.refs}`; objects {', '.join(f'{o} ({counts[o]})' for o in objects)}; "
@@ -324,12 +434,15 @@ def run_experiment(cfg: ScalingConfig, runner: Callable[..., GroupResult] = run_
         f"{list(cfg.train.model.actor_hidden)}, actions `{cfg.train.env.action_mode}`; seed {cfg.train.seed}; "
         f"{len(jobs)} policies.",
         "Trajectory Completion (%) with n references per policy, each policy evaluated only on its own group.",
-        format_table(rows, sizes), floor_line(results, objects, counts), trend_note(rows, sizes)])
+        format_table(rows, sizes), floor_line(results, objects, counts), floor_gate(rows, sizes),
+        *([imitator_line] if imitator_line else []), trend_note(rows, sizes), "![completion vs n](scaling.png)"])
     cfg.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(cfg.out / "scaling.md", report + "\n")
     write_text_atomic(cfg.out / "scaling.csv", table_csv(rows, sizes))
-    write_text_atomic(cfg.out / "scaling.json", json.dumps({"config": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
-                                                            "rows": rows}, indent=1))
+    payload = {"config": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)), "n": [str(n) for n in sizes],
+               "rows": rows, "imitator_hours": imitator_hours}
+    write_text_atomic(cfg.out / "scaling.json", json.dumps(payload, indent=1))
+    plot_scaling(rows, sizes, cfg.out / "scaling.png")
     return report
 
 

@@ -109,8 +109,12 @@ class TrainConfig:
 
     def resolved_budget(self) -> Budget:
         b = resolve_budget(self.budget)
-        return dataclasses.replace(b, num_envs=self.num_envs or b.num_envs,
-                                   steps_per_env=self.steps_per_env or b.steps_per_env)
+        b = dataclasses.replace(b, num_envs=self.num_envs or b.num_envs,
+                                steps_per_env=self.steps_per_env or b.steps_per_env)
+        ratio = self.maniptrans.budget_ratio if self.env_class == "maniptrans" else 1.0
+        if ratio != 1.0:  # the paper's per-policy budgets differ by method (ManipTransConfig.budget_ratio)
+            b = dataclasses.replace(b, env_steps=max(round(b.env_steps * ratio), b.num_envs * b.steps_per_env))
+        return b
 
     def check(self) -> None:
         critic_has_t_ref(self.variant)  # raises with the list of variants

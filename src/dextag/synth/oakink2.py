@@ -2,8 +2,9 @@
 
 `dextag data oakink2-fixtures OUT --cup 12 --spoon 12 --stick 12` (the default source `synth`): for each category,
 demonstrations are planned by `synth.script.DemoScripter` on that object's shape (the builtin cup / spoon / stick,
-whose meshes the tree carries), cut to the right-hand primitive `phases` (default approach + pickup + reorient:
-grasp, lift and turn, 4-6 s), driven in MuJoCo with the human hand (`synth.truth.simulate_plan`, the object free),
+whose meshes the tree carries), cut to the right-hand primitive `phases` (`CATEGORY_PHASES`: approach + pickup +
+reorient, i.e. grasp, lift and turn, 4-6 s; the spoon's grasp and lift, 2.5-3 s), driven in MuJoCo with the human
+hand (`synth.truth.simulate_plan`, the object free),
 and judged by the rules the pen and hammer demos pass (`synth.truth.rejection`: on plan, lifted, no penetration,
 supported, fingers in order; and the consistency replay). A plan that fails is redrawn (`SynthConfig.max_attempts`);
 a demo index none of whose plans holds is dropped and listed, and the generator draws further indices until
@@ -34,17 +35,22 @@ import tyro
 
 from dextag.data.demo import PHASES
 from dextag.data.importers.oakink2 import OAKINK2_FPS
-from dextag.data.oakink2_fixtures import FIXTURE_OBJECTS, PrimitiveMotion, write_fixture, write_sequence, write_tree_files
+from dextag.data.oakink2_fixtures import (FIXTURE_OBJECTS, PrimitiveMotion, write_fixture, write_sequence,
+                                          write_tree_files)
 from dextag.errors import DextagError
-from dextag.geometry import quat_apply
+from dextag.geometry import mat_to_quat, quat_apply
 from dextag.synth.config import SynthConfig
 from dextag.synth.generate import _Context, _interp, _interp_quat, plan_rng
 from dextag.synth.motion import TrueMotion
 from dextag.synth.script import DemoScripter
-from dextag.synth.truth import derive_truth, rejection, replays_consistently, simulate_plan
+from dextag.synth.truth import (CONTACT_GAP, Truth, object_clearance, part_gaps, rejection, replays_consistently,
+                                 simulate_plan)
 from dextag.utils.atomic import write_text_atomic
 
 PRIMITIVE_PHASES = ("approach", "pickup", "reorient")
+# per category: the generator's spoon plans push the spoon ~1 cm into the table from the reorientation on (measured on
+# seeds 0, demos 0-2), so its primitive is the grasp and lift
+CATEGORY_PHASES = {"cup": PRIMITIVE_PHASES, "spoon": ("approach", "pickup"), "stick": PRIMITIVE_PHASES}
 # dextag finger f (thumb, index, middle, ring, little) -> its MANO joint slots (MCP, PIP, DIP)
 MANO_SLOTS = {0: (13, 14, 15), 1: (1, 2, 3), 2: (4, 5, 6), 3: (10, 11, 12), 4: (7, 8, 9)}
 
@@ -80,6 +86,27 @@ def _plan(ctx: _Context, k: int, attempt: int, phases: tuple[str, ...]) -> tuple
     return who, cut(DemoScripter(ctx.hands[who], ctx.obj, ctx.cfg.fps, rng).build(), phases)
 
 
+def hand_object_truth(ctx: _Context, who: int, m: TrueMotion) -> Truth:
+    """`synth.truth.derive_truth` without the glove's forces (OakInk2 has no tactile signal; the forces are most of
+    its cost): contacts, gaps, penetration, clearance, fingertip poses."""
+    hand = ctx.hands[who]
+    fk = hand.chain.fk(torch.as_tensor(m.q))
+    per, tip, palm, pen = part_gaps(hand, ctx.geoms[who], ctx.obj, m)
+    return Truth(m, fk.tip_pos.numpy(), fk.tip_quat.numpy(), mat_to_quat(torch.as_tensor(m.wrist_rot)).numpy(),
+                 mat_to_quat(torch.as_tensor(m.object_rot)).numpy(), (tip < CONTACT_GAP).numpy(),
+                 (per < CONTACT_GAP).numpy(), (palm < CONTACT_GAP).numpy(), tip.numpy(), pen.numpy(),
+                 object_clearance(ctx.obj, m), np.zeros((len(m.t), 0, 0)))
+
+
+def primitive_rejection(on_plan, truth: Truth, cfg: SynthConfig) -> str | None:
+    """The pen / hammer demos' rules (`synth.truth.rejection`) plus one a kinematic plan can break and physics cannot:
+    the object sinks into the table by more than `max_penetration`."""
+    why = rejection(on_plan, truth, cfg)
+    if why is None and truth.object_clearance.min() < -cfg.max_penetration:
+        return "object_in_table"
+    return why
+
+
 def draw_primitive(ctx: _Context, k: int, phases: tuple[str, ...], fallback: str = "none") -> PrimitiveDraw:
     """Plan demo index k (attempt a: `plan_rng(seed, k, a)`), cut it to `phases`, simulate it and keep the first
     attempt that passes every rule of the pen / hammer demos. If none does and `fallback` is "kinematic", the
@@ -93,8 +120,8 @@ def draw_primitive(ctx: _Context, k: int, phases: tuple[str, ...], fallback: str
         if not on_plan.passed:
             rejections.append("off_plan")
             continue
-        truth = derive_truth(ctx.hands[who], ctx.geoms[who], ctx.obj, motion, ctx.gloves[who])
-        why = rejection(on_plan, truth, cfg)
+        truth = hand_object_truth(ctx, who, motion)
+        why = primitive_rejection(on_plan, truth, cfg)
         if why is None and cfg.require_replay and not replays_consistently(truth, ctx.hands[who], ctx.obj, cfg):
             why = "not_replayable"
         if why is None:
@@ -102,8 +129,8 @@ def draw_primitive(ctx: _Context, k: int, phases: tuple[str, ...], fallback: str
         rejections.append(why)
     if fallback == "kinematic":
         who, plan = _plan(ctx, k, 0, phases)
-        truth = derive_truth(ctx.hands[who], ctx.geoms[who], ctx.obj, plan, ctx.gloves[who])
-        why = rejection(SimpleNamespace(passed=True), truth, cfg)
+        truth = hand_object_truth(ctx, who, plan)
+        why = primitive_rejection(SimpleNamespace(passed=True), truth, cfg)
         if why is None:
             return PrimitiveDraw(ctx.object_name, k, truth, who, cfg.max_attempts, rejections, physics=False)
         rejections.append(f"kinematic_{why}")
@@ -136,7 +163,7 @@ def primitive_motion(truth, hand) -> PrimitiveMotion:
 
 
 def generate_tree(root: str | Path, per_category: dict[str, int], seed: int = 0,
-                  phases: tuple[str, ...] = PRIMITIVE_PHASES, cfg: SynthConfig = SynthConfig(),
+                  phases: tuple[str, ...] | None = None, cfg: SynthConfig = SynthConfig(),
                   max_draws: int | None = None, fallback: str = "none", progress: bool = True) -> dict:
     """Write the tree; returns its summary (also written as `<root>/fixture_summary.json`)."""
     root = Path(root)
@@ -146,7 +173,9 @@ def generate_tree(root: str | Path, per_category: dict[str, int], seed: int = 0,
     write_tree_files(root, per_category)
     rng = np.random.default_rng([seed, 1 << 23])  # sequence names and world offsets
     t0 = time.perf_counter()
-    summary = {"source": "synth", "seed": seed, "phases": list(phases), "categories": {}, "sequences": []}
+    summary = {"source": "synth", "seed": seed, "max_attempts": cfg.max_attempts, "fallback": fallback,
+               "phases": {c: list(phases or CATEGORY_PHASES[c]) for c in per_category},
+               "categories": {}, "sequences": []}
     k_seq = 0
     for category, count in per_category.items():
         ctx = _Context.build(category, "clean", seed, root, cfg)
@@ -155,7 +184,8 @@ def generate_tree(root: str | Path, per_category: dict[str, int], seed: int = 0,
         limit = max_draws if max_draws is not None else 3 * count
         k = 0
         while kept < count and k < limit:
-            d = draw_primitive(ctx, k, phases, fallback)
+            t_draw = time.perf_counter()
+            d = draw_primitive(ctx, k, phases or CATEGORY_PHASES[category], fallback)
             attempts.append(d.attempts)
             rejections += d.rejections
             if d.truth is None:
@@ -172,11 +202,12 @@ def generate_tree(root: str | Path, per_category: dict[str, int], seed: int = 0,
                 k_seq += 1
             if progress:
                 state = "dropped" if d.truth is None else ("kept" if d.physics else "kept (kinematic plan)")
-                print(f"{category} demo {k}: {state} after {d.attempts} "
-                      f"plan(s) ({kept}/{count})", file=sys.stderr, flush=True)
+                print(f"{category} demo {k}: {state} after {d.attempts} plan(s) in physics, "
+                      f"{time.perf_counter() - t_draw:.1f} s ({kept}/{count})", file=sys.stderr, flush=True)
             k += 1
         summary["categories"][category] = {
-            "kept": kept, "kept_physics_checked": kept - kinematic, "kept_kinematic": kinematic, "requested": count, "demo_indices_drawn": k, "dropped_indices": dropped,
+            "kept": kept, "kept_physics_checked": kept - kinematic, "kept_kinematic": kinematic, "requested": count,
+            "demo_indices_drawn": k, "dropped_indices": dropped,
             "plans_simulated": int(sum(attempts)),
             "physics_acceptance_rate": round((kept - kinematic) / max(sum(attempts), 1), 3),
             "rejections": {r: rejections.count(r) for r in sorted(set(rejections))},
@@ -208,12 +239,14 @@ def main(argv: list[str]) -> int:
         stick: int = 12
         """sequences of stick"""
         seed: int = 0
-        phases: tuple[str, ...] = PRIMITIVE_PHASES
-        """synth: the leading phases of each demonstration kept as the right-hand primitive"""
+        phases: tuple[str, ...] | None = None
+        """synth: the leading phases of each demonstration kept as the right-hand primitive (default per category:
+        approach pickup reorient; spoon approach pickup)"""
         max_draws: int | None = None
         """synth: demo indices tried per category before giving up (default 3 x the count)"""
-        max_attempts: int = 4
-        """synth: plans simulated per demo index until one holds in physics"""
+        max_attempts: int = 1
+        """synth: plans simulated per demo index until one holds in physics (0: none, the kinematic plans only; the
+        generator's cup / spoon / stick plans measured 0 % in physics, see README)"""
         fallback: Literal["none", "kinematic"] = "kinematic"
         """synth: when no plan of an index holds in physics, keep its kinematic plan (listed in fixture_summary.json)"""
         seconds: float = 2.5
@@ -228,7 +261,8 @@ def main(argv: list[str]) -> int:
         print(f"{args.out}: {len(truth)} scripted synthetic OakInk2-format sequences {counts}")
         return 0
     cfg = dataclasses.replace(SynthConfig(), max_attempts=args.max_attempts)
-    summary = generate_tree(args.out, counts, args.seed, tuple(args.phases), cfg, max_draws=args.max_draws,
+    summary = generate_tree(args.out, counts, args.seed, tuple(args.phases) if args.phases else None, cfg,
+                            max_draws=args.max_draws,
                             fallback=args.fallback)
     print(json.dumps(summary))
     return 0
