@@ -180,11 +180,13 @@ def test_dry_run_with_a_pose_estimator_prints_the_loop_timing_and_anchors_the_ta
 
     cal, poses = _overhead(tmp_path, load_target(writing_traj))
     log_path = tmp_path / "dry.mcap"
-    assert main(["deploy", "--robot", "xarm", "--dry-run", "--policy", str(policy_path), "--traj", str(writing_traj),
-                 "--object-poses", str(poses), "--pose-calibration", str(cal), "--log", str(log_path)]) == 0
+    # --paper: no tip feedback, so a stall of this shared box (seen: 300 ms) cannot stop the rehearsal on a stale
+    # pose (that stop is tested on a fake clock below); the poses still anchor the target and are timed
+    assert main(["deploy", "--robot", "xarm", "--dry-run", "--paper", "--policy", str(policy_path), "--traj",
+                 str(writing_traj), "--object-poses", str(poses), "--pose-calibration", str(cal),
+                 "--log", str(log_path)]) == 0
     out = capsys.readouterr().out
     assert "target anchored to the observed object: 5.0 mm" in out
-    assert "tip feedback off" not in out  # the pose source feeds it
     assert re.search(r"loop: \d+ periods, [\d.]+ Hz achieved of 50 Hz", out)
     ages = re.search(r"observation age ms \(mean / p95 / max\): (.*)", out).group(1)
     assert "joints" in ages and "cloud" in ages and "object_pose" in ages
@@ -254,3 +256,24 @@ def test_anchor_moves_the_path_rigidly_in_the_table_plane_hand_computed():
     np.testing.assert_allclose(moved.pos[1], [0.02, 0.09, 0.05], atol=1e-12)  # +x turned 90 deg to +y
     np.testing.assert_allclose(moved.quat, np.tile(observed_q, (2, 1)), atol=1e-12)
     assert shift == pytest.approx(np.hypot(0.02, 0.01)) and turn == pytest.approx(yaw)
+
+
+def test_a_stale_object_pose_stops_a_run_that_feeds_it_back(policy_path, writing_traj):
+    from fakes import FakeClock, FakeCloud, FakeRobot
+
+    from dextag.deploy.live_sensors import ObjectPose
+
+    clock, target = FakeClock(), load_target(writing_traj)
+
+    class FrozenEstimator:  # the estimator hangs after its first pose: the stamp stays at 0
+        def get(self):
+            return ObjectPose(target.pos[0].copy(), target.quat[0].copy(), 0.0)
+
+    robot = FakeRobot(clock)
+    cfg = HardwareSessionConfig(dry_run=False, tip_feedback=TipFeedbackConfig(gain=3.0))
+    report = run_hardware(OnnxPolicy(policy_path), target, robot, 64,
+                          HardwareSensors(cloud=FakeCloud(clock, n=64), pose=FrozenEstimator()), cfg,
+                          clock=clock, sleep=clock.sleep)
+    assert report.stopped.startswith("SensorLost: object pose is") and robot.holds >= 1
+    # 50 Hz periods: the pose turns older than 0.3 s after ~15 of them, long before the 186 of the target
+    assert 10 <= report.steps <= 20 and len(robot.sent) == report.steps

@@ -122,7 +122,7 @@ def _hardware(args: Args, policy, target: Target, cfg: HardwareSessionConfig, n_
     timing, notes = LoopTiming(cfg.loop.rate_hz), list(sensors.notes)
     print(f"sensors: {sensors.describe}")
     try:
-        report = run_hardware(policy, target, robot, n_points, sensors, cfg, log=log, recorders=(timing,),
+        report = run_hardware(policy, target, robot, n_points, sensors, cfg, log=log, timing=timing,
                               notes=notes)
     finally:
         sensors.close()

@@ -20,11 +20,12 @@ import numpy as np
 from dextag.deploy.anchor import anchor_target
 from dextag.deploy.live_sensors import HardwareSensors, ObjectPoseSource
 from dextag.deploy.log import DeployLog
-from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport, StepRecorder
+from dextag.deploy.loop import ControlLoop, LoopConfig, LoopReport
 from dextag.deploy.obs import MujocoWristFK, StudentObsBuilder
 from dextag.deploy.robot import PointCloud, RobotState, SensorLost
 from dextag.deploy.run import Target, sim_scene, tip_feedback
 from dextag.deploy.safety import SafetyLimits
+from dextag.deploy.timing import LoopTiming
 from dextag.deploy.tip_feedback import TipFeedbackConfig
 from dextag.errors import DextagError
 
@@ -109,7 +110,7 @@ def first_reading(get: Callable, what: str, timeout: float, clock: Callable[[], 
 
 def run_hardware(policy, target: Target, robot, n_points: int, sensors: HardwareSensors,
                  cfg: HardwareSessionConfig = HardwareSessionConfig(), log: DeployLog | None = None,
-                 recorders: tuple[StepRecorder, ...] = (), clock: Callable[[], float] = time.monotonic,
+                 timing: LoopTiming | None = None, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep, notes: list[str] | None = None) -> LoopReport:
     """Stream the policy to `robot` at the loop rate (FK of the scene gives the wrist pose). Refuses before
     `robot.connect()` when a needed sensor is missing; `notes` collects what the dry run left out."""
@@ -136,7 +137,6 @@ def run_hardware(policy, target: Target, robot, n_points: int, sensors: Hardware
     low, high = policy.ctrl_range
     obs = StudentObsBuilder(target.pos, target.quat, low, high, wrist_fk=MujocoWristFK(sim_scene(target.object)))
     feedback = tip_feedback(target, feedback_cfg)
-    timing = next((r for r in recorders if hasattr(r, "add_latency")), None)
     if log is not None:
         log.start_attempt(0, target.object, target.pos[0], target.quat[0], sim=None)
 
@@ -161,7 +161,7 @@ def run_hardware(policy, target: Target, robot, n_points: int, sensors: Hardware
                 raise SensorLost(f"object pose is {age:.3f} s old (limit {cfg.loop.max_pose_age:.3f} s)")
             obs.path_offset = feedback.update(step + 1, pose.pos, pose.quat)
 
-    recorders = tuple(recorders) + (() if log is None else (log,))
+    recorders = tuple(r for r in (timing, log) if r is not None)
     robot.connect()
     try:
         if log is not None:
