@@ -36,6 +36,8 @@ def common_clock(start: float, stop: float, fps: float) -> np.ndarray:
 
 def sort_unique(t: np.ndarray, *values: np.ndarray) -> tuple[np.ndarray, ...]:
     """Samples in time order; of equal stamps the last one is kept."""
+    if len(t) == 0:
+        return (t,) + values
     order = np.argsort(t, kind="stable")
     t_sorted = t[order]
     keep = np.append(t_sorted[1:] != t_sorted[:-1], True)
