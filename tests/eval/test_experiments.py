@@ -44,6 +44,30 @@ def test_ablation_report_and_resume(tmp_path, capsys):
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
     assert experiment_main(argv) == 0
     assert {p.name: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == stamps
+    # the per-reference table: one row per reference, a column per variant (seeds that lifted it / completion)
+    assert "| reference | replay | Ours (full) | w/o tactile |" in report
+    n_refs = len(json.loads((out / "jobs" / "full__s0.json").read_text())["eval"]["all"]["per_reference"])
+    assert sum(line.startswith("| ") and "/2 /" in line for line in report.splitlines()) == n_refs
+
+
+def test_ablation_summary_merges_and_report_only_trains_nothing(tmp_path):
+    out, summary = tmp_path / "abl", tmp_path / "summary.json"
+    summary.write_text(json.dumps({"hammer-pickup": {"n_refs": 12}}))
+    argv = ["ablation", *COMMON, "--task", "pen-pickup", "--seeds", "1", "--variants", "full", "--out", str(out),
+            "--summary", str(summary)]
+    assert experiment_main(argv) == 0
+    data = json.loads(summary.read_text())
+    job = json.loads((out / "jobs" / "full__s0.json").read_text())["eval"]["all"]
+    assert data["hammer-pickup"] == {"n_refs": 12}  # the other task's entry is kept
+    assert data["pen-pickup"] == {"n_refs": len(job["per_reference"]), "floor_pickups": job["floor_pickups"],
+                                  "seeds": {"0": {"full": job["pickups"]}}}
+    assert isinstance(data["pen-pickup"]["seeds"]["0"]["full"], int)
+    # --report-only with a missing seed: reports the finished run, trains nothing
+    assert experiment_main([*argv[:-2], "--seeds", "3", "--report-only"]) == 0
+    assert sorted(p.name for p in (out / "jobs").iterdir()) == ["full__s0.json"]
+    assert not (out / "runs" / "full__s1").exists()
+    with pytest.raises(DextagError, match="--report-only"):
+        experiment_main([*argv[:-2], "--out", str(tmp_path / "empty"), "--report-only"])
 
 
 def test_splits_report(tmp_path, monkeypatch):

@@ -19,7 +19,7 @@ from dextag.eval.experiments import (
     run,
     splits_jobs,
 )
-from dextag.eval.report import write_ablation_report, write_splits_report
+from dextag.eval.report import merge_summary, write_ablation_report, write_splits_report
 from dextag.eval.student import distill_split
 from dextag.rl.distill_config import budget_config
 from dextag.rl.tasks import config_from_argv
@@ -50,9 +50,17 @@ def _recipe(args) -> str:
 def ablation_main(argv: list[str]) -> int:
     args = _parse(AblationArgs, argv, "ablation")
     out = _out(args, "ablation")
-    results = run(ablation_jobs(args, out), args)
-    header = f"# Tactile reward ablation — task `{args.train.task}`, {args.seeds} seed(s)\n\n{_recipe(args)}"
+    jobs = ablation_jobs(args, out)
+    if args.report_only:
+        jobs = [j for j in jobs if Path(j.result_path).exists()]
+        if not jobs:
+            raise DextagError(f"{out / 'jobs'}: --report-only: expected finished runs, found none")
+    results = run(jobs, args)
+    seeds = sorted({r["tags"]["seed"] for r in results})
+    header = f"# Tactile reward ablation — task `{args.train.task}`, seeds {seeds}\n\n{_recipe(args)}"
     print(write_ablation_report(results, out, header, LABELS, PAPER_ORDER))
+    if args.summary:
+        merge_summary(Path(args.summary), args.train.task, json.loads((out / "pickups.json").read_text()))
     return 0
 
 

@@ -54,6 +54,8 @@ class AblationArgs(ExperimentArgs):
 
     seeds: int = 5
     variants: tuple[str, ...] = VARIANTS
+    summary: str | None = None  # JSON file whose `<task>` entry gets the pickups per seed and variant (merged)
+    report_only: bool = False  # report the finished runs only: train nothing (e.g. while seeds are still missing)
 
 
 @dataclass

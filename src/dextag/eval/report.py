@@ -71,11 +71,46 @@ def ablation_table(rows: list[dict], labels: dict[str, str], floor: dict | None,
     return "\n".join(lines)
 
 
-def ordering(rows: list[dict], variants: tuple[str, ...]) -> list[str]:
-    """Variants sorted by mean completion, best first (only those present)."""
-    means = {v: mean_std(r["completion"] for r in rows if r["variant"] == v)[0] for v in variants}
+def ordering(rows: list[dict], variants: tuple[str, ...], key: str = "completion") -> list[str]:
+    """Variants sorted by the mean of `key` over seeds, best first (only those present)."""
+    means = {v: mean_std(r[key] for r in rows if r["variant"] == v and r.get(key) is not None)[0] for v in variants}
     present = [v for v in variants if not math.isnan(means[v])]
     return sorted(present, key=lambda v: -means[v])
+
+
+def _run_eval(result: dict) -> dict:
+    """The run's own eval JSON (`dextag eval` output: per reference, and the replay's per reference)."""
+    path = Path(result["run"]) / "eval" / "all.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def pickup_summary(results: list[dict]) -> dict:
+    """`{"n_refs", "floor_pickups", "seeds": {"<seed>": {"<variant>": pickups}}}`: pickups as integers."""
+    seeds: dict[str, dict[str, int]] = {}
+    for r in sorted(results, key=lambda r: (r["tags"]["seed"], r["tags"]["variant"])):
+        seeds.setdefault(str(r["tags"]["seed"]), {})[r["tags"]["variant"]] = int(r["eval"]["all"]["pickups"])
+    first = results[0]["eval"]["all"]
+    return {"n_refs": len(first["per_reference"]), "floor_pickups": first.get("floor_pickups"), "seeds": seeds}
+
+
+def per_reference_table(results: list[dict], labels: dict[str, str]) -> str:
+    """Markdown: one row per reference: the replay, then per variant the seeds that lifted it and the mean
+    completion over seeds."""
+    evals = [(r["tags"]["variant"], _run_eval(r)) for r in results]
+    floor = next((e["replay_floor"]["per_reference"] for _, e in evals if e.get("replay_floor")), None)
+    variants = list(dict.fromkeys(v for v, _ in evals))
+    head = "| reference | replay |" + "".join(f" {labels.get(v, v)} |" for v in variants)
+    lines = [head, "|---" * (2 + len(variants)) + "|"]
+    refs = [row["ref"] for row in results[0]["eval"]["all"]["per_reference"]]
+    for i, ref in enumerate(refs):
+        cells = [ref, "–" if floor is None else f"{'lift' if floor[i].get('pickup') else 'no'} / "
+                 f"{100 * floor[i]['completion']:.1f}"]
+        for v in variants:
+            mine = [e["per_reference"][i] for w, e in evals if w == v and e.get("per_reference")]
+            lifts = sum(bool(m.get("pickup")) for m in mine)
+            cells.append(f"{lifts}/{len(mine)} / {100 * mean_std(m['completion'] for m in mine)[0]:.1f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def plot_ablation(rows: list[dict], labels: dict[str, str], path: Path) -> None:
@@ -154,6 +189,7 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
     plot_ablation(rows, labels, out / "ablation_completion.png")
     plot_learning_curves(results, "variant", labels, out / "ablation_learning_curves.png")
     measured = ordering(rows, paper_order)
+    by_pickups = ordering(rows, paper_order, "pickups")
     text = "\n\n".join([
         header,
         ablation_table(rows, labels, floor, floor_pickups),
@@ -164,12 +200,23 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
         "reference maps over the reference's contact frames (proxy for the paper's grasp-naturalness study).",
         f"Ordering by completion (paper: {' > '.join(paper_order)}): measured "
         f"{' > '.join(measured) if measured else 'n/a'} — "
-        f"{'same as the paper' if tuple(measured) == tuple(paper_order) else 'differs from the paper'}.",
+        f"{'same as the paper' if tuple(measured) == tuple(paper_order) else 'differs from the paper'}. "
+        f"By pickups: {' > '.join(by_pickups) if by_pickups else 'n/a'}.",
+        "Per reference (replay: lifted? / completion %; each variant: seeds that lifted it / mean completion %):\n\n"
+        + per_reference_table(results, labels),
         "![completion](ablation_completion.png)\n\n![learning curves](ablation_learning_curves.png)",
     ])
     write_text_atomic(out / "report.md", text + "\n")
     write_text_atomic(out / "results.json", json.dumps(rows, indent=1) + "\n")
+    write_text_atomic(out / "pickups.json", json.dumps(pickup_summary(results), indent=1) + "\n")
     return text
+
+
+def merge_summary(path: Path, task: str, entry: dict) -> None:
+    """Set `task`'s entry in the JSON object at `path` (created if missing), keeping the other tasks."""
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data[task] = entry
+    write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def splits_rows(results: list[dict]) -> list[dict]:

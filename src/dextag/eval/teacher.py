@@ -57,7 +57,8 @@ def evaluate_run(run: Path, split: str = "train", video: int = 0, floor: bool = 
     run = Path(run)
     env, cfg = eval_env(run, split, refs)
     policy, _ = load_policy(run, env, device=cfg.device)
-    recorder = RolloutRecorder(env, rollouts) if rollouts > 0 else None
+    # test doubles (the toy env of the experiment tests) have no robot state to record
+    recorder = RolloutRecorder(env, rollouts) if rollouts > 0 and hasattr(env.state, "qpos") else None
     result = rollout(env, policy, on_step=recorder)
     out_dir = run / "eval"
     summary = {"run": str(run), "split": split, "task": cfg.task, "variant": cfg.variant, "seed": cfg.seed,
