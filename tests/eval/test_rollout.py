@@ -117,3 +117,37 @@ def test_pickups_by_hand():
     np.testing.assert_array_equal(got[:4], [1.0, 0.0, 0.0, 1.0])
     assert math.isnan(got[4])
     assert np.isnan(pickups(SimpleNamespace(leading_phases=ScriptedEnv._no_phases), steps, ended_by, lift)).all()
+
+
+def test_finger_contact_f1_by_hand():
+    """F1 of the simulated fingertip gates against the glove's, counted on the frames given only."""
+    from dextag.eval.rollout import contact_f1, finger_gate_hits
+
+    sim = torch.tensor([[1, 1, 0, 0, 0], [1, 1, 1, 1, 1], [0, 0, 0, 0, 0]], dtype=torch.bool)
+    ref = torch.tensor([[1, 0, 1, 0, 0], [1, 1, 1, 1, 1], [0, 0, 0, 0, 0]], dtype=torch.bool)
+    hits = finger_gate_hits(sim, ref, torch.tensor([True, False, True]))
+    assert hits["tp"].tolist() == [1, 0, 0] and hits["fp"].tolist() == [1, 0, 0] and hits["fn"].tolist() == [1, 0, 0]
+    f1 = contact_f1(hits)
+    assert f1[0] == pytest.approx(2 / (2 + 1 + 1))  # thumb both; index only sim; middle only glove
+    assert math.isnan(f1[1]) and math.isnan(f1[2])  # frame not counted / no finger touching in either map
+
+
+class FingerEnv(ScriptedEnv):
+    """ScriptedEnv whose contact frames also press pixel 12, inside the middle finger's tip region."""
+
+    def _frame(self, ref, t, names=None):
+        m = super()._frame(ref, t, names)["tactile"]
+        m[t >= 2, 12] = 2.0
+        return {"tactile": m}
+
+
+def test_rollout_contact_f1_scripted():
+    """Env 0's simulated map is the reference: F1 1; env 1's is empty: F1 0 (the glove's finger never matched)."""
+    from dextag.tactile import fingertip_gates
+
+    env = FingerEnv()
+    gates = fingertip_gates(env._frame(torch.tensor([0]), torch.tensor([2]))["tactile"])
+    assert gates.tolist() == [[False, False, True, False, False]]
+    res = rollout(env, lambda obs: torch.zeros(env.num_envs, 27))
+    assert res.contact_f1.tolist() == [1.0, 0.0]
+    assert [r["contact_f1"] for r in res.rows()] == [1.0, 0.0]

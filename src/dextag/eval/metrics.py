@@ -32,10 +32,11 @@ def format_pm(values: Iterable[float], scale: float = 1.0, digits: int = 1) -> s
     return f"{mean * scale:.{digits}f} ± {std * scale:.{digits}f}"
 
 
-def summarize(rows: list[dict], keys: tuple[str, ...] = ("completion", "obj", "hand", "agreement")) -> dict:
-    """{key: {"mean", "std"}} over per-reference rows."""
+def summarize(rows: list[dict],
+              keys: tuple[str, ...] = ("completion", "obj", "hand", "agreement", "contact_f1")) -> dict:
+    """{key: {"mean", "std"}} over per-reference rows (rows without a key are skipped for it)."""
     out = {}
     for k in keys:
-        mean, std = mean_std(r[k] for r in rows)
+        mean, std = mean_std(r.get(k) for r in rows)
         out[k] = {"mean": mean, "std": std}
     return out

@@ -10,7 +10,8 @@ from pathlib import Path
 from dextag.eval.metrics import format_pm, mean_std
 from dextag.utils.atomic import atomic_path, write_text_atomic
 
-ABLATION_FIELDS = ("variant", "seed", "pickups", "completion", "obj", "hand", "agreement", "train_s", "run")
+ABLATION_FIELDS = ("variant", "seed", "pickups", "completion", "obj", "hand", "agreement", "contact_f1", "train_s",
+                   "run")
 SPLITS_FIELDS = ("ratio", "split", "train_completion", "eval_completion", "n_train", "n_eval", "train_s", "run")
 
 
@@ -50,24 +51,28 @@ def ablation_rows(results: list[dict]) -> list[dict]:
         rows.append({"variant": r["tags"]["variant"], "seed": r["tags"]["seed"], "pickups": ev.get("pickups"),
                      "completion": _mean(ev, "completion"),
                      "obj": _mean(ev, "obj"), "hand": _mean(ev, "hand"), "agreement": _mean(ev, "agreement"),
+                     "contact_f1": ev["summary"].get("contact_f1", {}).get("mean"),  # absent in older results
                      "train_s": round(r["train_s"], 1), "run": r["run"]})
     return rows
 
 
 def ablation_table(rows: list[dict], labels: dict[str, str], floor: dict | None, floor_pickups=None) -> str:
     """Markdown: Method | Pickups | Comp. (%) | Obj. | Hand | Agreement, mean ± std over seeds."""
-    lines = ["| Method | Pickups | Comp. (%) | Obj. | Hand | Contact agreement | seeds |", "|---|---|---|---|---|---|---|"]
+    lines = ["| Method | Pickups | Comp. (%) | Obj. | Hand | Contact agreement | Finger contact F1 | seeds |",
+             "|---|---|---|---|---|---|---|---|"]
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant]
         picks = [r["pickups"] for r in mine if r.get("pickups") is not None]
         lines.append(f"| {labels.get(variant, variant)} | {format_pm(picks, 1, 1) if picks else '–'} | "
                      f"{format_pm([r['completion'] for r in mine], 100, 1)} | "
                      f"{format_pm([r['obj'] for r in mine], 1, 3)} | {format_pm([r['hand'] for r in mine], 1, 3)} | "
-                     f"{format_pm([r['agreement'] for r in mine], 1, 3)} | {len(mine)} |")
+                     f"{format_pm([r['agreement'] for r in mine], 1, 3)} | "
+                     f"{format_pm([r.get('contact_f1') for r in mine], 1, 3)} | {len(mine)} |")
     if floor:
         lines.append(f"| open-loop replay (floor) | {'–' if floor_pickups is None else floor_pickups} | "
                      f"{100 * floor['completion']['mean']:.1f} | "
-                     f"{floor['obj']['mean']:.3f} | {floor['hand']['mean']:.3f} | {floor['agreement']['mean']:.3f} | – |")
+                     f"{floor['obj']['mean']:.3f} | {floor['hand']['mean']:.3f} | {floor['agreement']['mean']:.3f} | "
+                     f"{format_pm([floor.get('contact_f1', {}).get('mean')], 1, 3)} | – |")
     return "\n".join(lines)
 
 
@@ -197,7 +202,9 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
         "mean ± std over seeds. Comp.: Trajectory Completion of every training reference from frame 0, mean over references, then "
         "mean ± std over seeds. Obj./Hand: average per-step unweighted rewards (object pos + rot; wrist pos + "
         "wrist rot + hand joints). Contact agreement: mean tactile similarity r_tac between simulated and "
-        "reference maps over the reference's contact frames (proxy for the paper's grasp-naturalness study).",
+        "reference maps over the reference's contact frames (proxy for the paper's grasp-naturalness study; ~0.99 for "
+        "every policy, the maps being mostly zeros). Finger contact F1: the simulated map's fingertip gates against "
+        "the glove's over the same frames (do the robot's fingers touch where the human's did).",
         f"Ordering by completion (paper: {' > '.join(paper_order)}): measured "
         f"{' > '.join(measured) if measured else 'n/a'} — "
         f"{'same as the paper' if tuple(measured) == tuple(paper_order) else 'differs from the paper'}. "

@@ -46,6 +46,10 @@ class RolloutResult:
     # (M,5) m: mean distal-pad-to-object distance of each finger over the frames the reference's glove map shows
     # that finger touching (NaN: never)
     tip_dist_on_contact: np.ndarray | None = None
+    # finger contact agreement: F1 of the simulated map's fingertip gates against the glove's, over the
+    # reference's contact frames (NaN: none). r_tac (`agreement`) reads ~0.99 for every policy: the maps are mostly
+    # zeros; this asks whether the robot touches with the fingers the human touched with.
+    contact_f1: np.ndarray | None = None
 
     def rows(self) -> list[dict]:
         n = len(self.ids)
@@ -53,11 +57,13 @@ class RolloutResult:
         pickup = self.pickup if self.pickup is not None else np.full(n, np.nan)
         lift = self.lift if self.lift is not None else np.full(n, np.nan)
         tips = self.tip_dist_on_contact if self.tip_dist_on_contact is not None else np.full((n, 5), np.nan)
+        f1 = self.contact_f1 if self.contact_f1 is not None else np.full(n, np.nan)
         return [{"ref": rid, "completion": float(c), "pickup": float(p), "obj": float(o), "hand": float(h),
-                 "agreement": float(a), "steps": int(s), "ended_by": e, "lift_mm": round(1000 * float(lf), 1),
+                 "agreement": float(a), "contact_f1": float(f), "steps": int(s), "ended_by": e,
+                 "lift_mm": round(1000 * float(lf), 1),
                  **{f"tip{i + 1}_contact_mm": round(1000 * float(d), 1) for i, d in enumerate(tip)}}
-                for rid, c, p, o, h, a, s, e, lf, tip in zip(self.ids, self.completion, pickup, self.obj, self.hand,
-                                                             self.agreement, self.steps, ended_by, lift, tips)]
+                for rid, c, p, o, h, a, f, s, e, lf, tip in zip(self.ids, self.completion, pickup, self.obj, self.hand,
+                                                                self.agreement, f1, self.steps, ended_by, lift, tips)]
 
     @property
     def pickups(self) -> int:
@@ -77,6 +83,7 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
     sums = {k: torch.zeros(n, dtype=torch.float64) for k in ("Obj", "Hand", "agree", "steps", "contact")}
     lift = torch.zeros(n, dtype=torch.float64)
     tip_sum, tip_count = torch.zeros(n, 5, dtype=torch.float64), torch.zeros(n, 5, dtype=torch.float64)
+    gate_hits = {k: torch.zeros(n, dtype=torch.float64) for k in ("tp", "fp", "fn")}  # finger gates, sim vs glove
     comp = torch.full((n,), math.nan, dtype=torch.float64)
     reasons: dict[str, int] = {}
     ended_by = ["end"] * m
@@ -103,6 +110,9 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
                 touching = tactile.fingertip_gates(ref_map).cpu() & cont[:, None]  # (N,5): the glove's finger gates
                 tip_sum += torch.where(touching, env.state.fingertip_dist.double().cpu(), 0.0)
                 tip_count += touching.double()
+                for k, v in finger_gate_hits(tactile.fingertip_gates(env.tactile_map.reshape(ref_map.shape)).cpu(),
+                                             tactile.fingertip_gates(ref_map).cpu(), contact).items():
+                    gate_hits[k] += v
             why: dict[int, list[str]] = {}
             for k, v in env.last_terminations.items():
                 hit = v.cpu() & done & was
@@ -132,7 +142,22 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
         pickup=pickups(env.refs, steps.numpy(), ended_by, lift[:m].numpy()),
         lift=lift[:m].numpy(),
         tip_dist_on_contact=torch.where(tip_count > 0, tip_sum / tip_count.clamp_min(1), math.nan)[:m].numpy(),
+        contact_f1=contact_f1(gate_hits)[:m].numpy(),
     )
+
+
+def finger_gate_hits(sim: torch.Tensor, ref: torch.Tensor, frames: torch.Tensor) -> dict[str, torch.Tensor]:
+    """(N,5) bool finger gates of the simulated and the reference map, (N,) frames to count -> (N,) counts of
+    fingers touching in both (tp), only in simulation (fp), only in the reference (fn)."""
+    on = frames[:, None]
+    return {"tp": (sim & ref & on).sum(1).double(), "fp": (sim & ~ref & on).sum(1).double(),
+            "fn": (~sim & ref & on).sum(1).double()}
+
+
+def contact_f1(hits: dict[str, torch.Tensor]) -> torch.Tensor:
+    """F1 = 2 tp / (2 tp + fp + fn) per env; NaN where no finger touched in either map."""
+    denom = 2 * hits["tp"] + hits["fp"] + hits["fn"]
+    return torch.where(denom > 0, 2 * hits["tp"] / denom.clamp_min(1), math.nan)
 
 
 def pickups(refs, steps: np.ndarray, ended_by: list[str], lift: np.ndarray) -> np.ndarray:
