@@ -53,8 +53,11 @@ def test_the_tree_reads_back_through_the_importer_as_the_generated_primitives(tr
         assert quat_angle(torch.as_tensor(demo.object_quat[:n]), torch.as_tensor(truth.object_quat[:n])).max() < 1e-2
         np.testing.assert_allclose(demo.wrist_pos[:n], m.wrist_pos[:n] + shift, atol=1e-3)
         tips = _world_tips(demo.wrist_pos[:n], demo.wrist_quat[:n], demo.fingertip_pos[:n])
-        np.testing.assert_allclose(tips, _world_tips(m.wrist_pos[:n], truth.wrist_quat[:n], truth.tip_pos[:n]) + shift,
-                                   atol=1.5e-3)
+        want = _world_tips(m.wrist_pos[:n], truth.wrist_quat[:n], truth.tip_pos[:n]) + shift
+        # the 50 -> 120 -> 50 Hz resampling (world-frame keypoints, then the importer's wrist frame) moves a fast
+        # finger by up to ~2.5 mm on a few frames; on average the tips are the same points
+        np.testing.assert_allclose(tips, want, atol=3e-3)
+        assert np.linalg.norm(tips - want, axis=-1).mean() < 3e-4
         # the palm frame rebuilt from the MANO-ordered joints is the generator's up to one constant rotation
         rel = quat_mul(quat_conj(torch.as_tensor(truth.wrist_quat[:n])), torch.as_tensor(demo.wrist_quat[:n]))
         angle = quat_angle(rel, rel[:1].expand_as(rel))
