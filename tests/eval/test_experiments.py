@@ -149,3 +149,12 @@ def test_splits_student_table_distils_each_split_once(tmp_path, monkeypatch):
     assert "| 1:9 | 0 | 50.0 / 25.0 | 75.0 / 50.0 |" in (out / "report.md").read_text()
     assert experiment_main(argv) == 0  # resumed: the finished split is read back, not distilled again
     assert len(calls) == 1
+
+
+def test_order_text_joins_ties():
+    from dextag.eval.report import order_text
+
+    rows = [{"variant": "full", "pickups": 5}, {"variant": "full", "pickups": 7}, {"variant": "no_tactile", "pickups": 0},
+            {"variant": "geom_gated", "pickups": 0}, {"variant": "prox_only", "pickups": 6}]
+    assert order_text(rows, ("full", "prox_only", "geom_gated", "no_tactile"), "pickups") == \
+        "full = prox_only > geom_gated = no_tactile"

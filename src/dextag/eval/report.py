@@ -83,6 +83,13 @@ def ordering(rows: list[dict], variants: tuple[str, ...], key: str = "completion
     return sorted(present, key=lambda v: -means[v])
 
 
+def order_text(rows: list[dict], variants: tuple[str, ...], key: str = "completion") -> str:
+    """`"full > prox_only = no_tactile"`: the variants by mean `key`, best first, ties (equal means) joined by =."""
+    order = ordering(rows, variants, key)
+    means = [mean_std(r[key] for r in rows if r["variant"] == v and r.get(key) is not None)[0] for v in order]
+    return "".join((v if i == 0 else (" = " if means[i] == means[i - 1] else " > ") + v) for i, v in enumerate(order))
+
+
 def _run_eval(result: dict) -> dict:
     """The run's own eval JSON (`dextag eval` output: per reference, and the replay's per reference)."""
     path = Path(result["run"]) / "eval" / "all.json"
@@ -194,7 +201,6 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
     plot_ablation(rows, labels, out / "ablation_completion.png")
     plot_learning_curves(results, "variant", labels, out / "ablation_learning_curves.png")
     measured = ordering(rows, paper_order)
-    by_pickups = ordering(rows, paper_order, "pickups")
     text = "\n\n".join([
         header,
         ablation_table(rows, labels, floor, floor_pickups),
@@ -208,7 +214,7 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
         f"Ordering by completion (paper: {' > '.join(paper_order)}): measured "
         f"{' > '.join(measured) if measured else 'n/a'} — "
         f"{'same as the paper' if tuple(measured) == tuple(paper_order) else 'differs from the paper'}. "
-        f"By pickups: {' > '.join(by_pickups) if by_pickups else 'n/a'}.",
+        f"By pickups: {order_text(rows, paper_order, 'pickups') or 'n/a'}.",
         "Per reference (replay: lifted? / completion %; each variant: seeds that lifted it / mean completion %):\n\n"
         + per_reference_table(results, labels),
         "![completion](ablation_completion.png)\n\n![learning curves](ablation_learning_curves.png)",
