@@ -58,10 +58,11 @@ def test_the_tree_reads_back_through_the_importer_as_the_generated_primitives(tr
         # finger by up to ~2.5 mm on a few frames; on average the tips are the same points
         np.testing.assert_allclose(tips, want, atol=3e-3)
         assert np.linalg.norm(tips - want, axis=-1).mean() < 3e-4
-        # the palm frame rebuilt from the MANO-ordered joints is the generator's up to one constant rotation
+        # the palm frame rebuilt from the MANO-ordered joints is the generator's up to a near-constant rotation (the
+        # MCP joints move a little with finger abduction, as MANO's do: measured <= 0.024 rad over a grasp)
         rel = quat_mul(quat_conj(torch.as_tensor(truth.wrist_quat[:n])), torch.as_tensor(demo.wrist_quat[:n]))
         angle = quat_angle(rel, rel[:1].expand_as(rel))
-        assert angle.max() < 2e-3 and 0.0 < quat_angle(rel[:1], torch.tensor([[1.0, 0, 0, 0]])).item() < 0.3
+        assert angle.max() < 0.05 and 0.0 < quat_angle(rel[:1], torch.tensor([[1.0, 0, 0, 0]])).item() < 0.3
         # the human fingertip-object distance of ManipTrans' contact weight: the grasping tips reach the object
         dist = demo.extras["fingertip_object_dist"]
         assert dist.shape == (len(demo.t), 5) and dist[:, :2].min() < 0.01
