@@ -126,7 +126,7 @@ def test_a_rendered_sequence_played_back_through_pyrealsense2_gives_the_same_clo
     poses = [pose_matrix(d.xpos[body], d.xquat[body]) @ trained_camera_in_palm(cfg) for d in states]
     frames = [render_depth(model, d, REAL, T, depth_scale=1e-4) for d, T in zip(states, poses)]
     path = record_depth_frames(tmp_path / "rendered.db3", frames, fps=30)
-    source = RealSenseSource(bag=path)
+    source = RealSenseSource(bag=path, real_time=False)  # every frame, however loaded the test machine
     try:
         # the recording keeps float32 intrinsics and depth units
         assert dataclasses.astuple(source.intrinsics) == pytest.approx(dataclasses.astuple(REAL), abs=1e-4)

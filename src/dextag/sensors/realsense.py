@@ -1,10 +1,12 @@
 """Intel RealSense depth frames (`pyrealsense2`, the `robot` extra), live or played back from a `.bag` recording.
 
-`RealSenseSource(serial | bag, width, height, fps)` starts a pipeline with a z16 depth stream; `latest()` returns
+`RealSenseSource(serial | bag, width, height, fps, real_time)` starts a pipeline with a z16 depth stream; `latest()` returns
 the newest `DepthFrame` (non-blocking `poll_for_frames`; the previous frame until a new one arrives, so the loop's
 age check sees a stalled camera) with the stream's intrinsics and the sensor's depth scale. Time stamps: a frame
 stamped in the host-synchronised domains (`global_time`, `system_time`, ms since the epoch) is put on the loop
-clock as `clock() - (wall() - stamp)`; other domains (a bag's, the hardware clock) by arrival time.
+clock as `clock() - (wall() - stamp)`; other domains (a bag's, the hardware clock) by arrival time. A recording
+plays in real time (frames a slow reader misses are dropped, as a camera's would be) unless `real_time=False`
+(every frame, at the reader's pace: tests).
 `pyrealsense2` is imported only here, on construction (a missing package: one line, exit 2). Depth streams
 with lens distortion are refused: dextag deprojects with a plain pinhole (RealSense D4xx depth has none).
 
@@ -37,7 +39,7 @@ def import_pyrealsense2() -> Any:
 class RealSenseSource:
     def __init__(self, serial: str | None = None, bag: Path | None = None, width: int = 640, height: int = 480,
                  fps: int = 30, rs: Any = None, clock: Callable[[], float] = time.monotonic,
-                 wall: Callable[[], float] = time.time):
+                 wall: Callable[[], float] = time.time, real_time: bool = True):
         self.rs = rs or import_pyrealsense2()
         self.clock, self.wall = clock, wall
         self.pipeline = self.rs.pipeline()
@@ -55,6 +57,8 @@ class RealSenseSource:
         except RuntimeError as err:
             raise DextagError(f"realsense:{bag or serial or 'camera'}: expected a depth stream, found "
                               f"{str(err)[:80]}") from None
+        if bag is not None and not real_time:  # a recording waits for its reader instead of dropping frames
+            profile.get_device().as_playback().set_real_time(False)
         self.depth_scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
         k = profile.get_stream(self.rs.stream.depth).as_video_stream_profile().get_intrinsics()
         if any(abs(c) > 1e-6 for c in k.coeffs):
