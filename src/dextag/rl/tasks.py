@@ -68,7 +68,9 @@ def cpu(cfg: TrainConfig) -> TrainConfig:
     maps, and a learner sized to 2 cores (2 PPO epochs of 4 minibatches over 1024 envs x 24 steps, every core
     during the update) at the `cpu` budget. Measured on pen-pickup at paper noise, 12 references, seed 0
     (results/paper_noise): at 2 M env steps 7/12 pens lifted with the pull vs 3/12 without it, 0/12 for the
-    open-loop replay; the paper's settings learned no pickup at CPU budgets."""
+    open-loop replay; the paper's settings learned no pickup at CPU budgets. The pickups need the glove's information
+    in the references (results/paper_noise/ABLATION.md, 2 M steps): on references retargeted without it 0/12 for
+    `full` and `no_tactile`; on the default ones 5/12 and 6/12."""
     rewards = dataclasses.replace(cfg.env.rewards, tactile_prox=1.0, fingertip_pos_on_contact=0.0)
     env = dataclasses.replace(cfg.env, action_mode="residual", augment=AugmentConfig().scaled(0.0), rewards=rewards)
     model = dataclasses.replace(MODEL_PRESETS["small"], init_std=0.1, noise_correlation=0.9, critic_tactile_latent=16)
