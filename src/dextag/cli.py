@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "deploy": ("dextag.deploy.cli", "run a policy on a robot (sim, xArm7 + WUJI hand)"),
     "demo": ("dextag.pipeline", "the whole pipeline on the embedded default, ending in a report"),
     "reproduce": ("dextag.reproduce", "regenerate every table of the paper into one report"),
+    "view": ("dextag.viewer.cli", "browser viewer of a dataset, a reference file or an eval run's rollouts"),
 }
 
 
