@@ -128,7 +128,7 @@ def test_cli_serves_the_page_and_prints_its_url(inputs):
     proc = subprocess.Popen([sys.executable, "-m", "dextag.cli", "view", str(inputs["dataset"]), "--port", str(port),
                              "--seconds", "60"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        line = proc.stdout.readline()
+        line = next((ln for ln in iter(proc.stdout.readline, "") if ln.startswith("dextag view:")), "")  # after viser's banner
         assert f"http://127.0.0.1:{port}/" in line and "dataset" in line
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30) as page:
             assert page.status == 200 and b"<html" in page.read().lower()
