@@ -17,7 +17,9 @@ import torch
 from dextag.data.recording_gen import GenConfig, generate_streams, write_recording
 
 LIMIT = 3 * 2**30
-PEAK_MB = 1200
+# importing torch + mujoco + dextag alone peaks at ~1.2-1.3 GB; the hostile files took 2.25-28.6 GB before the
+# checks, so this bound separates the two
+PEAK_MB = 1600
 
 WRAPPER = f"""
 import resource, sys

@@ -77,9 +77,9 @@ def test_layout_plot_and_oakink2_fixtures(tmp_path, capsys):
     assert main(["data", "plot-layout", "--out", str(tmp_path / "layout.png")]) == 0
     assert (tmp_path / "layout.png").stat().st_size > 1000
     root = tmp_path / "oak"
-    assert main(["data", "oakink2-fixtures", str(root), "--cup", "1", "--spoon", "0", "--stick", "0",
-                 "--seconds", "0.5"]) == 0
-    assert "1 synthetic OakInk2-format sequences" in capsys.readouterr().out
+    assert main(["data", "oakink2-fixtures", str(root), "--source", "scripted", "--cup", "1", "--spoon", "0",
+                 "--stick", "0", "--seconds", "0.5"]) == 0
+    assert "1 scripted synthetic OakInk2-format sequences" in capsys.readouterr().out
     out = tmp_path / "oak.h5"
     assert main(["data", "import", "--format=oakink2", "--root", str(root), "--objects", "builtin",
                  "--categories", "cup", "--out", str(out)]) == 0

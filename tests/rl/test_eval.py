@@ -40,7 +40,7 @@ def test_eval_writes_json_and_csv_and_is_deterministic(toy_run):
     with open(toy_run / "eval" / "eval.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["ref"] for r in rows] == ["toy_0", "toy_1"]
-    assert set(rows[0]) == {"ref", "completion", "pickup", "obj", "hand", "agreement", "steps", "ended_by", "lift_mm",
+    assert set(rows[0]) == {"ref", "completion", "pickup", "obj", "hand", "agreement", "contact_f1", "steps", "ended_by", "lift_mm",
                             *(f"tip{i}_contact_mm" for i in range(1, 6))}
     assert all(r["ended_by"] for r in rows)  # a termination reason or "end"
     assert eval_main([str(toy_run), "--split", "eval"]) == 0
