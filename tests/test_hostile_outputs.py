@@ -46,10 +46,13 @@ def test_an_output_whose_sidecar_name_is_too_long_is_refused_before_writing(reco
     assert len(err) == 1 and "at most 255 bytes" in err[0] and list(tmp_path.iterdir()) == []
 
 
-def test_interrupt_swallowed_inside_the_write_leaves_the_old_file(tmp_path):
+def test_interrupt_swallowed_inside_the_write_leaves_the_old_file(tmp_path, request):
     """6: a Ctrl-C that C code swallows (h5py does) must not let the half-done temp file replace the target."""
     target = tmp_path / "out.txt"
     target.write_text("old")
+    # an earlier test of the suite may leave SIGINT ignored (pools do); this case is about a Ctrl-C that raises
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     with pytest.raises(KeyboardInterrupt):
         with atomic.atomic_path(target) as tmp:
             tmp.write_text("half")
