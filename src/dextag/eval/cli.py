@@ -19,7 +19,7 @@ from dextag.eval.experiments import (
     run,
     splits_jobs,
 )
-from dextag.eval.report import merge_summary, write_ablation_report, write_splits_report
+from dextag.eval.report import merge_summary, pickup_summary, write_ablation_report, write_splits_report
 from dextag.eval.student import distill_split
 from dextag.rl.distill_config import budget_config
 from dextag.rl.tasks import config_from_argv
@@ -60,7 +60,7 @@ def ablation_main(argv: list[str]) -> int:
     header = f"# Tactile reward ablation — task `{args.train.task}`, seeds {seeds}\n\n{_recipe(args)}"
     print(write_ablation_report(results, out, header, LABELS, PAPER_ORDER))
     if args.summary:
-        merge_summary(Path(args.summary), args.train.task, json.loads((out / "pickups.json").read_text()))
+        merge_summary(Path(args.summary), args.train.task, pickup_summary(results))
     return 0
 
 

@@ -76,18 +76,21 @@ def ablation_table(rows: list[dict], labels: dict[str, str], floor: dict | None,
     return "\n".join(lines)
 
 
+def _variant_means(rows: list[dict], variants: tuple[str, ...], key: str) -> dict[str, float]:
+    """Mean of `key` over each present variant's seeds, best first."""
+    means = {v: mean_std(r[key] for r in rows if r["variant"] == v and r.get(key) is not None)[0] for v in variants}
+    return dict(sorted(((v, m) for v, m in means.items() if not math.isnan(m)), key=lambda vm: -vm[1]))
+
+
 def ordering(rows: list[dict], variants: tuple[str, ...], key: str = "completion") -> list[str]:
     """Variants sorted by the mean of `key` over seeds, best first (only those present)."""
-    means = {v: mean_std(r[key] for r in rows if r["variant"] == v and r.get(key) is not None)[0] for v in variants}
-    present = [v for v in variants if not math.isnan(means[v])]
-    return sorted(present, key=lambda v: -means[v])
+    return list(_variant_means(rows, variants, key))
 
 
 def order_text(rows: list[dict], variants: tuple[str, ...], key: str = "completion") -> str:
     """`"full > prox_only = no_tactile"`: the variants by mean `key`, best first, ties (equal means) joined by =."""
-    order = ordering(rows, variants, key)
-    means = [mean_std(r[key] for r in rows if r["variant"] == v and r.get(key) is not None)[0] for v in order]
-    return "".join((v if i == 0 else (" = " if means[i] == means[i - 1] else " > ") + v) for i, v in enumerate(order))
+    means = list(_variant_means(rows, variants, key).items())
+    return "".join(v if i == 0 else (" = " if m == means[i - 1][1] else " > ") + v for i, (v, m) in enumerate(means))
 
 
 def _run_eval(result: dict) -> dict:

@@ -107,11 +107,12 @@ def rollout(env, act: Callable, on_step: Callable | None = None) -> RolloutResul
                 sums["agree"] += torch.where(contact, sim.double().cpu(), 0.0)
                 sums["contact"] += contact.double()
                 lift = torch.maximum(lift, torch.where(cont, env.state.object_pos[:, 2].double().cpu() - z0, 0.0))
-                touching = tactile.fingertip_gates(ref_map).cpu() & cont[:, None]  # (N,5): the glove's finger gates
+                ref_fingers = tactile.fingertip_gates(ref_map).cpu()  # (N,5): the glove's finger gates
+                touching = ref_fingers & cont[:, None]
                 tip_sum += torch.where(touching, env.state.fingertip_dist.double().cpu(), 0.0)
                 tip_count += touching.double()
                 for k, v in finger_gate_hits(tactile.fingertip_gates(env.tactile_map.reshape(ref_map.shape)).cpu(),
-                                             tactile.fingertip_gates(ref_map).cpu(), contact).items():
+                                             ref_fingers, contact).items():
                     gate_hits[k] += v
             why: dict[int, list[str]] = {}
             for k, v in env.last_terminations.items():
