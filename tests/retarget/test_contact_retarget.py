@@ -118,3 +118,35 @@ def test_retarget_stores_an_unsqueezed_start_posture_for_touching_frames(monkeyp
     # the start posture's tips sit on the (unsqueezed) targets; the servo targets are pulled inward
     assert np.linalg.norm(start - tips, axis=-1)[T // 2].mean() < 0.004
     assert np.linalg.norm(squeezed - tips, axis=-1)[T // 2].mean() > np.linalg.norm(start - tips, axis=-1)[T // 2].mean() + 0.003
+
+
+def test_geometric_contact_gates_by_hand():
+    """A 10 mm sphere at (1, 0, 0), the wrist at the origin turned 90 deg about z: tips in the wrist frame at
+    (0, -0.995, 0) -> world (0.995, 0, 0), 5 mm outside the surface (15 mm from the centre): on; at
+    (0, -0.97, 0) -> world (0.97, 0, 0), 20 mm outside: off at 20 mm (strict), on at 21 mm; a NaN tip reads off."""
+    from dextag.assets.object_spec import Part
+    from dextag.retarget.reference import geometric_contact_gates
+
+    c, s = math.cos(math.pi / 4), math.sin(math.pi / 4)
+    tips = np.zeros((1, 5, 3))
+    tips[0, 0] = (0.0, -0.995, 0.0)
+    tips[0, 1] = (0.0, -0.97, 0.0)
+    tips[0, 2] = (0.0, -1.0, 0.0)  # at the centre: inside
+    tips[0, 3] = (0.0, 0.0, 0.0)  # 1 m away
+    tips[0, 4] = np.nan
+    args = (tips, np.zeros((1, 3)), np.array([[c, 0.0, 0.0, s]]), np.array([[1.0, 0.0, 0.0]]),
+            np.array([[1.0, 0.0, 0.0, 0.0]]), [Part("sphere", (0.01,))])
+    assert geometric_contact_gates(*args, distance=0.02).tolist() == [[True, False, True, False, False]]
+    assert geometric_contact_gates(*args, distance=0.021).tolist() == [[True, True, True, False, False]]
+
+
+def test_contact_gates_source_is_a_config_field():
+    from dextag.errors import DextagError
+    from dextag.retarget.reference import RetargetConfig, contact_gates
+
+    demo = SimpleNamespace(tactile=None)
+    assert contact_gates(demo, RetargetConfig(gate_source="glove")) is None
+    import pytest
+
+    with pytest.raises(DextagError, match="gate-source"):
+        contact_gates(demo, RetargetConfig(gate_source="magic"))

@@ -4,9 +4,11 @@ Hand: the demo's fingertip positions (wrist frame) are scaled by the robot/human
 per demo from the extended hand: the 95th percentile of the middle fingertip's distance from the wrist),
 then solved by batched damped least squares (`kinematics.ik.solve_hand`, pinch-preserving thumb-finger
 terms) in two passes: pass 1 from the mid posture, pass 2 warm-started from pass 1 and pulled toward its
-moving average (temporal smoothness). Contact-aware steps, driven by the glove's fingertip gates
-(`tactile.maps.fingertip_gates` of the background-corrected map), because a scaled hand that copies the
-human's tip positions about the wrist closes above a thin object and holds nothing:
+moving average (temporal smoothness). Contact-aware steps, driven by per-fingertip contact gates, because a
+scaled hand that copies the human's tip positions about the wrist closes above a thin object and holds nothing.
+The gates come from `RetargetConfig.gate_source`: `glove` (`tactile.maps.fingertip_gates` of the
+background-corrected map), `geometry` (the demo's fingertip within `GEOM_GATE_DISTANCE` of the estimated object
+surface: no tactile information, the same label as the `geom_gated` variant):
 - grasp-centred scaling: the robot palm moves by (1 - scale) x the grasp centre (the mean of the touching
   tips, wrist frame), ramped in around the contact, so the smaller hand's tips close where the human's did;
 - squeeze: touching tips are aimed `squeeze_depth` past the surface, toward each other (a position servo
@@ -25,19 +27,24 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
+from dextag.assets.objects import get_object
 from dextag.assets.scene import SceneConfig
 from dextag.assets.wuji_hand import build_hand
 from dextag.assets.xarm7 import adapter_transform
+from dextag.constants import GEOM_GATE_DISTANCE
 from dextag.data.store import open_dataset, write_dataset
-from dextag.geometry import quat_apply, quat_conj, quat_to_mat
+from dextag.errors import DextagError
+from dextag.geometry import inverse_transform_points, quat_apply, quat_conj, quat_to_mat
 from dextag.kinematics.chain import XARM_HOME, ArmChain, HandChain
 from dextag.kinematics.ik import ArmIKConfig, HandIKConfig, clearance_residual, rot_error, solve_arm, solve_hand
 from dextag.retarget.table_check import ARM_TABLE_KEY, arm_table_contact
 from dextag.tactile.maps import fingertip_gates
+from dextag.tactile.sdf import object_sdf
 
 Tensor = torch.Tensor
 F64 = torch.float64
 OPEN_HAND = (0.3, 0.0, 0.0, 0.0) + (0.05, 0.0, 0.05, 0.05) * 4  # robot "extended hand" posture for the size ratio
+GATE_SOURCES = ("glove", "geometry")
 
 
 @dataclass
@@ -69,6 +76,8 @@ class RetargetConfig:
     start_squeeze_depth: float = 0.0  # m: the same for the posture a simulation starting at a frame is placed in
     squeeze_window: int = 9  # frames: the gates are averaged over this window, so the squeeze ramps in and out
     dtype: str = "float32"  # hand IK precision (float32: ~2x faster, residuals unchanged at 0.01 mm)
+    gate_source: str = "glove"  # glove | geometry: what says a fingertip touches (grasp pivot, squeeze)
+    geometry_gate_distance: float = GEOM_GATE_DISTANCE  # m: `geometry` gate, demo fingertip to object surface
 
 
 @dataclass
@@ -161,6 +170,30 @@ def demo_gates(demo) -> np.ndarray | None:
     if demo.tactile is None:
         return None
     return fingertip_gates(torch.as_tensor(np.nan_to_num(np.asarray(demo.tactile, dtype=np.float32)))).numpy()
+
+
+def geometric_contact_gates(fingertip_pos: np.ndarray, wrist_pos: np.ndarray, wrist_quat: np.ndarray,
+                            object_pos: np.ndarray, object_quat: np.ndarray, parts, distance: float) -> np.ndarray:
+    """(T,5) bool: the demo's fingertip (wrist frame) within `distance` of the object's surface (or inside it),
+    with the object at its estimated pose. Non-finite frames read False."""
+    tips = torch.as_tensor(np.asarray(fingertip_pos), dtype=F64)
+    q = torch.as_tensor(np.asarray(wrist_quat), dtype=F64)[:, None].expand(-1, tips.shape[1], 4)
+    world = torch.as_tensor(np.asarray(wrist_pos), dtype=F64)[:, None] + quat_apply(q, tips)
+    local = inverse_transform_points(torch.as_tensor(np.asarray(object_pos), dtype=F64),
+                                     torch.as_tensor(np.asarray(object_quat), dtype=F64), world)
+    ok = torch.isfinite(local).all(-1)
+    d = object_sdf(parts, torch.nan_to_num(local).reshape(-1, 3).float()).reshape(ok.shape)
+    return ((d < distance) & ok).numpy()
+
+
+def contact_gates(demo, cfg: RetargetConfig) -> np.ndarray | None:
+    """(T,5) bool gates of `cfg.gate_source` for one demo; None: a glove demo without tactile."""
+    if cfg.gate_source == "glove":
+        return demo_gates(demo)
+    if cfg.gate_source == "geometry":
+        return geometric_contact_gates(demo.fingertip_pos, demo.wrist_pos, demo.wrist_quat, demo.object_pos,
+                                       demo.object_quat, get_object(demo.object).parts, cfg.geometry_gate_distance)
+    raise DextagError(f"--gate-source: expected one of {', '.join(GATE_SOURCES)}, found {cfg.gate_source!r}")
 
 
 def squeeze_targets(tips: Tensor, gates: Tensor, depth: float, window: int) -> Tensor:
@@ -320,7 +353,7 @@ def retarget_arm(wrist_pos: np.ndarray, wrist_quat: np.ndarray, arm: ArmChain, c
 
 def retarget_demos(demos, hand: HandChain, arm: ArmChain, cfg: RetargetConfig = RetargetConfig()) -> list[Retargeted]:
     """Several demos: hands one by one, arms in one batch (see `retarget_arm_batch`)."""
-    gates = [demo_gates(d) for d in demos]
+    gates = [contact_gates(d, cfg) for d in demos]
     targets = [hand_targets(d.fingertip_pos, hand, cfg, g) for d, g in zip(demos, gates)]
     wrists = []
     for d, g, (_, scale) in zip(demos, gates, targets):
