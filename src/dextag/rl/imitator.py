@@ -49,6 +49,8 @@ class ImitatorActor(TactileTCNActor):
         self.register_buffer("future_mask", _mask(obs[self.future_group].shape[-1], hidden_future or []),
                              persistent=False)
 
+    split_inputs = None  # reads the raw groups (masked): `TeacherRunner` stores them for it
+
     def _inputs(self, obs: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
         flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
         return flat * self.flat_mask, obs[self.future_group] * self.future_mask
@@ -58,7 +60,8 @@ class ImitatorActor(TactileTCNActor):
 
     def update_normalization(self, obs: TensorDict) -> None:
         if self.obs_normalization:
-            self.encoder.update_normalization(*self._inputs(obs))
+            rest, _, window = self.encoder.split(*self._inputs(obs))
+            self.encoder.update_normalization(rest, window)
 
     def as_jit(self) -> nn.Module:
         raise NotImplementedError("the ManipTrans baseline is evaluated in simulation only (no export)")
@@ -81,6 +84,8 @@ class ResidualHead(nn.Module):
 
 class ResidualActor(TactileTCNActor):
     """The residual policy over a frozen `ImitatorActor` (see the module docstring)."""
+
+    split_inputs = None  # its imitator reads the raw groups: `TeacherRunner` stores them for it
 
     def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
                  imitator: dict | None = None, imitator_checkpoint: str | None = None, residual_gain: float = 2.0,

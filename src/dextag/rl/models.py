@@ -16,6 +16,7 @@ the running mean/std. Which columns of a flat group are tactile is given as `tac
 from __future__ import annotations
 
 import copy
+from typing import List, Tuple  # TorchScript reads these in the attribute annotations
 
 import torch
 import torch.nn as nn
@@ -53,19 +54,53 @@ class TCN(nn.Module):
         return self.head(features.flatten(1))
 
 
-def _split_columns(flat: torch.Tensor, keep: torch.Tensor, tactile: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Split `(N, F)` into (non-tactile columns, log1p of tactile columns); index tensors are long (F_k,), (F_t,)."""
-    return flat.index_select(-1, keep), torch.log1p(flat.index_select(-1, tactile).clamp_min(0.0))
+# keys of the models' split inputs (`split_inputs`), which `rl.train.TeacherRunner` stores; no env obs group has them
+SPLIT_ACTOR = ("_actor_rest", "_actor_tactile", "_actor_window")
+SPLIT_CRITIC = ("_critic_rest", "_critic_tactile")
 
 
-def _column_indices(total: int, slices: list[list[int]] | None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Long index tensors (non-tactile, tactile) of a flat vector of `total` columns."""
-    mask = torch.zeros(total, dtype=torch.bool)
+def _columns(flat: torch.Tensor, ranges: list[tuple[int, int]]) -> torch.Tensor:
+    """The columns `[start, stop)` of `ranges` of `(..., F)`, in order (a view for one range): contiguous copies,
+    much cheaper than a gather along the last dim."""
+    if len(ranges) == 0:
+        return flat[..., 0:0]
+    if len(ranges) == 1:
+        return flat[..., ranges[0][0]:ranges[0][1]]
+    parts: list[torch.Tensor] = []
+    for r in ranges:
+        parts.append(flat[..., r[0]:r[1]])
+    return torch.cat(parts, dim=-1)
+
+
+def _split_columns(flat: torch.Tensor, keep: list[tuple[int, int]],
+                   tactile: list[tuple[int, int]]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Split `(..., F)` into (non-tactile columns, log1p of tactile columns), both given as column ranges."""
+    return _columns(flat, keep), torch.log1p(_columns(flat, tactile).clamp_min(0.0))
+
+
+def _column_ranges(total: int, slices: list[list[int]] | None) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """Column ranges (non-tactile, tactile) of a flat vector of `total` columns, each ascending and merged."""
+    mask = [False] * total
     for start, stop in slices or []:
         if not 0 <= start < stop <= total:
             raise ValueError(f"tactile slice [{start}, {stop}) outside the flat observation of {total} columns")
-        mask[start:stop] = True
-    return (~mask).nonzero().squeeze(-1), mask.nonzero().squeeze(-1)
+        mask[start:stop] = [True] * (stop - start)
+    runs: dict[bool, list[tuple[int, int]]] = {False: [], True: []}
+    start = 0
+    for i in range(1, total + 1):
+        if i == total or mask[i] != mask[start]:
+            runs[mask[start]].append((start, i))
+            start = i
+    return runs[False], runs[True]
+
+
+def _width(ranges: list[tuple[int, int]]) -> int:
+    return sum(stop - start for start, stop in ranges)
+
+
+def _flat(obs: TensorDict, groups: list[str]) -> torch.Tensor:
+    """The flat groups side by side (the group itself, not a copy, when there is one)."""
+    return obs[groups[0]] if len(groups) == 1 else torch.cat([obs[g] for g in groups], dim=-1)
 
 
 class ActorEncoder(nn.Module):
@@ -78,35 +113,49 @@ class ActorEncoder(nn.Module):
                  tactile_hidden: int, tactile_latent: int, tcn_channels: int, tcn_kernel: int, tcn_layers: int,
                  tcn_latent: int, normalize: bool):
         super().__init__()
-        keep, tactile = _column_indices(flat_dim, tactile_slices)
-        self.register_buffer("keep_idx", keep, persistent=False)
-        self.register_buffer("tactile_idx", tactile, persistent=False)
+        self.keep_ranges, self.tactile_ranges = _column_ranges(flat_dim, tactile_slices)
+        keep, tactile = _width(self.keep_ranges), _width(self.tactile_ranges)
         frames, feat = future_shape
         self.future_shape = (int(frames), int(feat))
-        self.obs_normalizer = EmpiricalNormalization(len(keep)) if normalize else nn.Identity()
+        self.obs_normalizer = EmpiricalNormalization(keep) if normalize else nn.Identity()
         self.future_normalizer = EmpiricalNormalization(feat) if normalize else nn.Identity()
-        self.has_tactile = len(tactile) > 0
+        self.has_tactile = tactile > 0
         self.tactile_encoder = (
-            nn.Sequential(nn.Linear(len(tactile), tactile_hidden), nn.ELU(), nn.Linear(tactile_hidden, tactile_latent),
+            nn.Sequential(nn.Linear(tactile, tactile_hidden), nn.ELU(), nn.Linear(tactile_hidden, tactile_latent),
                           nn.ELU())
             if self.has_tactile else nn.Identity()
         )
         self.tcn = TCN(feat, frames, tcn_channels, tcn_kernel, tcn_layers, tcn_latent)
-        self.latent_dim = len(keep) + (tactile_latent if self.has_tactile else 0) + tcn_latent
+        self.latent_dim = keep + (tactile_latent if self.has_tactile else 0) + tcn_latent
 
     def forward(self, flat: torch.Tensor, future: torch.Tensor) -> torch.Tensor:
-        rest, tactile = _split_columns(flat, self.keep_idx, self.tactile_idx)
+        rest, tactile, window = self.split(flat, future)
+        return self.encode(rest, tactile, window)
+
+    def split(self, flat: torch.Tensor, future: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The part that depends on nothing learned: (non-tactile columns, log1p tactile columns, window)."""
+        rest, tactile = _split_columns(flat, self.keep_ranges, self.tactile_ranges)
+        return rest, tactile, future
+
+    def encode(self, rest: torch.Tensor, tactile: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
+        """The rest, on `split`'s outputs: normalisers, tactile encoder, TCN."""
         parts = [self.obs_normalizer(rest)]
         if self.has_tactile:
             parts.append(self.tactile_encoder(tactile))
-        parts.append(self.tcn(self.future_normalizer(future)))
+        parts.append(self.tcn(self.future_normalizer(window)))
         return torch.cat(parts, dim=-1)
 
     @torch.jit.unused
-    def update_normalization(self, flat: torch.Tensor, future: torch.Tensor) -> None:
+    def update_normalization(self, rest: torch.Tensor, window: torch.Tensor) -> None:
+        """Normaliser statistics from `split`'s non-tactile columns and window."""
         if isinstance(self.obs_normalizer, EmpiricalNormalization):
-            self.obs_normalizer.update(flat.index_select(-1, self.keep_idx))
-            self.future_normalizer.update(future.reshape(-1, future.shape[-1]))
+            self.obs_normalizer.update(rest)
+            self.future_normalizer.update(window.reshape(-1, window.shape[-1]))
+
+
+# the column ranges' type for TorchScript (an empty list has none), as objects: `from __future__` makes class-body
+# annotations strings, which TorchScript does not read
+ActorEncoder.__annotations__.update(keep_ranges=List[Tuple[int, int]], tactile_ranges=List[Tuple[int, int]])
 
 
 class TactileTCNActor(MLPModel):
@@ -151,13 +200,22 @@ class TactileTCNActor(MLPModel):
 
     def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None,
                    hidden_state: HiddenState = None) -> torch.Tensor:
-        flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
-        return self.encoder(flat, obs[self.future_group])
+        return self.encoder.encode(*self._split(obs))
+
+    def split_inputs(self, obs: TensorDict) -> dict[str, torch.Tensor]:
+        """What the encoder reads of the env's `obs` before anything learned (column split, log1p): the form
+        `TeacherRunner` stores, so a PPO update does not redo it per minibatch and epoch; `obs` may hold it."""
+        return dict(zip(SPLIT_ACTOR, self._split(obs)))
+
+    def _split(self, obs: TensorDict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if SPLIT_ACTOR[0] in obs.keys():
+            return obs[SPLIT_ACTOR[0]], obs[SPLIT_ACTOR[1]], obs[SPLIT_ACTOR[2]]
+        return self.encoder.split(_flat(obs, self.obs_groups), obs[self.future_group])
 
     def update_normalization(self, obs: TensorDict) -> None:
         if self.obs_normalization:
-            flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
-            self.encoder.update_normalization(flat, obs[self.future_group])
+            rest, _, window = self._split(obs)
+            self.encoder.update_normalization(rest, window)
 
     def as_jit(self) -> nn.Module:
         return _ExportActor(self)
@@ -213,18 +271,18 @@ class TactileMLPCritic(MLPModel):
                  tactile_slices: list[list[int]] | None = None, tactile_hidden: int = 64,
                  tactile_latent: int = 0) -> None:
         flat_dim = sum(obs[g].shape[-1] for g in obs_groups[obs_set])
-        keep, tactile = _column_indices(flat_dim, tactile_slices)
+        keep_ranges, tactile_ranges = _column_ranges(flat_dim, tactile_slices)
+        keep, tactile = _width(keep_ranges), _width(tactile_ranges)
         widths = {stop - start for start, stop in tactile_slices or []}
         if tactile_latent > 0 and len(widths) > 1:
             raise ValueError(f"critic tactile encoder: expected tactile slices of one width, found {sorted(widths)}")
         self._maps = len(tactile_slices or []) if tactile_latent > 0 else 0
-        self._latent_dim = len(keep) + (self._maps * tactile_latent if self._maps else len(tactile))
+        self._latent_dim = keep + (self._maps * tactile_latent if self._maps else tactile)
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization=False,
                          distribution_cfg=distribution_cfg)
-        self.register_buffer("keep_idx", keep, persistent=False)
-        self.register_buffer("tactile_idx", tactile, persistent=False)
+        self.keep_ranges, self.tactile_ranges = keep_ranges, tactile_ranges
         self.obs_normalization = obs_normalization
-        self.obs_normalizer = EmpiricalNormalization(len(keep)) if obs_normalization else nn.Identity()
+        self.obs_normalizer = EmpiricalNormalization(keep) if obs_normalization else nn.Identity()
         self.tactile_encoder = (nn.Sequential(nn.Linear(widths.pop(), tactile_hidden), nn.ELU(),
                                               nn.Linear(tactile_hidden, tactile_latent), nn.ELU())
                                 if self._maps else nn.Identity())
@@ -234,17 +292,24 @@ class TactileMLPCritic(MLPModel):
 
     def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None,
                    hidden_state: HiddenState = None) -> torch.Tensor:
-        flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
-        rest, tactile = _split_columns(flat, self.keep_idx, self.tactile_idx)
+        rest, tactile = self._split(obs)
         if self._maps:  # (N, maps * P) -> one encoding per map
             tactile = self.tactile_encoder(tactile.reshape(tactile.shape[0], self._maps, -1)).flatten(1)
         # column order changes (tactile last) but is fixed, which is all the MLP needs
         return torch.cat([self.obs_normalizer(rest), tactile], dim=-1)
 
+    def split_inputs(self, obs: TensorDict) -> dict[str, torch.Tensor]:
+        """(non-tactile columns, log1p tactile columns) of the env's `obs`: as `TactileTCNActor.split_inputs`."""
+        return dict(zip(SPLIT_CRITIC, self._split(obs)))
+
+    def _split(self, obs: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+        if SPLIT_CRITIC[0] in obs.keys():
+            return obs[SPLIT_CRITIC[0]], obs[SPLIT_CRITIC[1]]
+        return _split_columns(_flat(obs, self.obs_groups), self.keep_ranges, self.tactile_ranges)
+
     def update_normalization(self, obs: TensorDict) -> None:
         if self.obs_normalization:
-            flat = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
-            self.obs_normalizer.update(flat.index_select(-1, self.keep_idx))
+            self.obs_normalizer.update(self._split(obs)[0])
 
 
 def parameter_count(module: nn.Module) -> int:

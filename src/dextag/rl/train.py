@@ -3,8 +3,9 @@
 `train(cfg, run)` builds the env through `cfg.env_factory`, runs `TeacherRunner.learn` and returns the
 run path. `TeacherRunner` is rsl_rl's runner with the same rollout -> returns -> update -> log loop,
 plus: a live progress bar (steps/s, mean reward, completion), a learning-curve CSV, atomic
-checkpoints every `save_every_s` seconds and at exit (Ctrl-C / SIGTERM included), and a step count
-that continues across `--resume`. Multi-GPU: launch with `torchrun --nproc_per_node G -m dextag.cli
+checkpoints every `save_every_s` seconds and at exit (Ctrl-C / SIGTERM included), a step count
+that continues across `--resume`, and a rollout storage of the models' split inputs (`model_inputs`: the tactile
+column split and log1p once per env step, not per PPO minibatch and epoch; no student-only obs groups). Multi-GPU: launch with `torchrun --nproc_per_node G -m dextag.cli
 train … --device cuda:<LOCAL_RANK>`; rsl_rl's runner reads WORLD_SIZE/RANK itself (rank 0 writes).
 """
 
@@ -27,6 +28,8 @@ from pathlib import Path
 import numpy as np
 import torch
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
 from tqdm import tqdm
 
 from dextag.data.references import check_references
@@ -78,7 +81,26 @@ class TeacherRunner(OnPolicyRunner):
         with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the full model twice
             super().__init__(env, train_cfg, log_dir=str(run), device=cfg.device)
         self.run, self.train_config = Path(run), cfg
+        # the rollout stores what the actor and critic read, in the form their `split_inputs` give: the column
+        # split and log1p of the tactile maps run once per env step instead of once per PPO minibatch and epoch, and
+        # the obs groups only the student reads are not kept (same numbers into the same layers: the same losses)
+        self.obs_groups = sorted({g for groups in self.cfg["obs_groups"].values() for g in groups})
+        self.alg.storage = RolloutStorage("rl", env.num_envs, self.cfg["num_steps_per_env"], self._observations(),
+                                          [env.num_actions], self.device)
         self.iterations_done, self.env_steps = 0, 0
+
+    def _observations(self) -> TensorDict:
+        return self.model_inputs(self.env.get_observations())
+
+    def model_inputs(self, obs: TensorDict) -> TensorDict:
+        """The env's `obs` as the actor and critic read it: their `split_inputs`, or the raw groups for a model
+        without them."""
+        obs = obs.to(self.device)
+        out: dict[str, torch.Tensor] = {}
+        for model in (self.alg.actor, self.alg.critic):
+            split = getattr(model, "split_inputs", None)
+            out.update(split(obs) if split is not None else {g: obs[g] for g in self.obs_groups})
+        return TensorDict(out, batch_size=obs.batch_size, device=obs.device)
 
     # --- checkpoints ------------------------------------------------------------------------------
     def state(self) -> dict:
@@ -105,7 +127,7 @@ class TeacherRunner(OnPolicyRunner):
     # --- the loop ----------------------------------------------------------------------------------
     def learn(self, total_iterations: int, progress: bool = True) -> None:  # type: ignore[override]
         cfg = self.train_config
-        obs = self.env.get_observations().to(self.device)
+        obs = self._observations()
         self.alg.train_mode()
         if self.is_distributed:
             self.alg.broadcast_parameters()
@@ -124,7 +146,8 @@ class TeacherRunner(OnPolicyRunner):
                     for _ in range(self.cfg["num_steps_per_env"]):
                         actions = self.alg.act(obs)
                         obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
-                        obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                        obs = self.model_inputs(obs)
+                        rewards, dones = rewards.to(self.device), dones.to(self.device)
                         self.alg.process_env_step(obs, rewards, dones, extras)
                         self.logger.process_env_step(rewards, dones, extras, None)
                         c = extras.get("log", {}).get("episode/completion")
