@@ -1,140 +1,127 @@
-"""`dextag view` on a dataset, a reference file and a run, loaded in headless Chromium (Debian's package).
+"""`dextag view` on a dataset, a reference file and a run, each started as the CLI on a free port and loaded in
+headless Chromium (Debian's package): the page is driven as a user would (the slider by keyboard, a step button,
+play/pause) and the scene is checked as the page was sent it (viser's websocket frames, `viewer_page.PageScene`).
 
-The page is driven like a user would (the slider by keyboard, play, the step buttons); the scene is checked on
-viser's server side. `DEXTAG_VIEWER_SCREENSHOTS=DIR` also writes each view's screenshot into DIR (the README's
-pictures: `docs/viewer_*.png`).
+The three servers start at once and share one browser; the page renders at a quarter of its resolution per axis
+(viser's `?fixedDpr`), which is what keeps software WebGL fast enough for CI.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
+import re
 import socket
-import subprocess
-import sys
-import time
-import urllib.request
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dextag import cli
 from dextag.data.fixtures import example_demo
-from dextag.data.store import write_dataset
+from dextag.data.store import open_dataset, write_dataset
+from dextag.eval.rollout_file import read_rollout
 from dextag.retarget.reference import retarget_dataset
-from dextag.viewer.app import Viewer
-from dextag.viewer.episodes import Source
+from env_fixtures import _hold_refs, _make_env
 from test_viewer_rollouts import record_run
+from viewer_page import CHROMIUM, VIEWPORT, PageScene, ViewProcess, free_port, launch
 
-CHROMIUM = Path("/usr/bin/chromium")
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-T = 40  # frames of the fixture demos
+T = 12  # frames of the fixture demos (the rollouts: 10)
+KINDS = ("dataset", "reference", "run")
+FRAME = 3  # the slider is moved to this frame
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def inputs(tmp_path_factory):
-    root = tmp_path_factory.mktemp("view")
-    write_dataset(root / "demos.h5", [example_demo(f"d{i}", T=T, seed=i) for i in range(2)])
-    retarget_dataset(root / "demos.h5", root / "refs.h5", progress=False)
-    return {"dataset": root / "demos.h5", "reference": root / "refs.h5", "run": root / "run"}
-
-
-@pytest.fixture
-def browser(tmp_path):
-    if not CHROMIUM.exists():
-        pytest.skip("Debian's chromium is not installed (`apt-get install -y chromium chromium-driver`; .ci/run does)")
-    playwright = pytest.importorskip("playwright.sync_api", reason="playwright (the dev extra) is not installed")
-    with playwright.sync_playwright() as p:
-        context = p.chromium.launch_persistent_context(tmp_path / "profile", executable_path=str(CHROMIUM), args=FLAGS,
-                                                       headless=True, viewport={"width": 1200, "height": 760})
-        yield context.new_page()
-        context.close()
-
-
-# per input: nodes that must be in the scene, nodes that must not, and the node whose pose the slider moves
+# per input: nodes that must be in the scene, nodes that must not
 EXPECTED = {
     "dataset": ({"/robot/object", "/world/table", "/maps/raw", "/maps/calibrated", "/points/human fingertips",
                  "/human/wrist"}, {"/robot/link1", "/ghost/object"}),
     "reference": ({"/robot/link1", "/robot/right_palm_link", "/robot/right_finger1_link4", "/robot/object",
-                   "/maps/calibrated", "/points/robot fingertip targets", "/lines/residual"}, {"/ghost/object"}),
-    "run": ({"/robot/link1", "/robot/right_finger5_link4", "/robot/object", "/ghost/link1", "/ghost/object",
-             "/maps/simulated", "/maps/reference", "/points/simulated fingertips"}, set()),
+                   "/world/table", "/maps/calibrated", "/points/robot fingertip targets", "/lines/residual"},
+                  {"/ghost/object"}),
+    "run": ({"/robot/link1", "/robot/right_finger5_link4", "/robot/object", "/world/table", "/ghost/link1",
+             "/ghost/object", "/maps/simulated", "/maps/reference", "/points/simulated fingertips"}, set()),
 }
 
 
-def wait_text(page, text: str, timeout: float = 240_000) -> None:
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory, pen_scene, home_state):
+    root = tmp_path_factory.mktemp("view")
+    write_dataset(root / "demos.h5", [example_demo(f"d{i}", T=T, seed=i) for i in range(2)])
+    retarget_dataset(root / "demos.h5", root / "refs.h5", progress=False)
+    record_run(lambda refs, **kw: _make_env(pen_scene, refs, **kw),
+               lambda m=2, length=20: _hold_refs(home_state, pen_scene, m, length), root / "run", length=T)
+    return {"dataset": root / "demos.h5", "reference": root / "refs.h5", "run": root / "run"}
+
+
+@pytest.fixture(scope="module")
+def views(inputs):
+    """`dextag view` on each input, all three started at once."""
+    procs = {kind: ViewProcess(inputs[kind]) for kind in KINDS}
+    yield procs
+    for proc in procs.values():
+        proc.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not CHROMIUM.exists():
+        pytest.skip("Debian's chromium is not installed (`apt-get install -y chromium chromium-driver`; .ci/run does)")
+    playwright = pytest.importorskip("playwright.sync_api", reason="playwright (the dev extra) is not installed")
+    with playwright.sync_playwright() as p:
+        chromium = launch(p)
+        yield chromium
+        chromium.close()
+
+
+def object_positions(kind: str, path) -> np.ndarray:
+    """(T,3) the first episode's object positions, read from the input itself."""
+    if kind == "run":
+        return read_rollout(sorted((path / "eval" / "rollouts" / "train").glob("*.npz"))[0])["qpos"][:, 27:30]
+    data = open_dataset(path)
+    return data.load(data.demo_ids[0]).object_pos
+
+
+def wait_text(page, text, timeout: float = 180_000) -> None:
     page.get_by_text(text, exact=True).first.wait_for(timeout=timeout)
 
 
-@pytest.mark.slow  # software-rendered WebGL: minutes per view on the shared 2-core box (not yet timed on a quiet one)
-@pytest.mark.parametrize("kind", ["dataset", "reference", "run"])
-def test_view_in_chromium_draws_the_scene_and_the_slider_moves_it(kind, inputs, browser, make_env, hold_refs):
-    if kind == "run":
-        record_run(make_env, hold_refs, inputs["run"], length=T)
-    source = Source(inputs[kind])
-    assert source.kind == kind
-    viewer = Viewer(source, port=free_port())
+@pytest.mark.parametrize("kind", KINDS)
+def test_view_serves_the_scene_and_the_slider_moves_it(kind, inputs, views, browser):
+    view = views[kind]
+    assert view.line.startswith(f"dextag view: {kind} ") and view.url == f"http://127.0.0.1:{view.port}/"
+    page = browser.new_page(viewport=VIEWPORT)
+    scene = PageScene(page)
     try:
-        page = browser
-        page.goto(f"http://127.0.0.1:{viewer.server.get_port()}/")
+        page.goto(view.url + "?fixedDpr=0.25")
         wait_text(page, "frame 0")
-        nodes = set(viewer.server.scene._handle_from_node_name)  # viser's server-side scene state
         must, must_not = EXPECTED[kind]
-        assert must <= nodes, sorted(must - nodes)
-        assert not (must_not & nodes), sorted(must_not & nodes)
-        obj = viewer.server.scene._handle_from_node_name["/robot/object"]
-        ep = viewer.ep
-        np.testing.assert_allclose(obj.position, ep.qpos[0, 27:30], atol=1e-6)
+        assert must <= scene.nodes.keys(), sorted(must - scene.nodes.keys())
+        assert not must_not & scene.nodes.keys(), sorted(must_not & scene.nodes.keys())
+        for name in must:
+            if name.startswith(("/robot/", "/ghost/")):  # a body: a frame with its geoms as meshes below it
+                assert scene.nodes[name]["type"] == "FrameMessage"
+                assert any(n.startswith(f"{name}/geom") and v["type"] == "MeshMessage" for n, v in scene.nodes.items())
+            elif name.startswith("/maps/"):
+                assert scene.nodes[name]["type"] == "ImageMessage"
+        expected = object_positions(kind, inputs[kind])
+        np.testing.assert_allclose(scene.nodes["/robot/object"]["position"], expected[0], atol=1e-6)
+        start = scene.poses("/robot/")
 
-        page.locator("[role=slider]").first.focus()  # the frame slider, by keyboard as a user would
-        for _ in range(5):
+        page.locator("[role=slider]").first.focus()  # the frame slider, by keyboard
+        for _ in range(FRAME):
             page.keyboard.press("ArrowRight")
-        wait_text(page, "frame 5")
-        assert viewer.t == 5
-        np.testing.assert_allclose(obj.position, ep.qpos[5, 27:30], atol=1e-6)  # the scene moved to frame 5
-        if kind != "run":  # the fixture's object rises 0.1 m over the demo
-            assert obj.position[2] - ep.qpos[0, 29] == pytest.approx(0.1 * 5 / (T - 1), abs=1e-6)
-        else:  # a rollout's label: the reference frame compared, one a step from frame 1
-            wait_text(page, "reference frame: 6")
+        wait_text(page, f"frame {FRAME}")
+        np.testing.assert_allclose(scene.nodes["/robot/object"]["position"], expected[FRAME], atol=1e-6)
+        moved = [n for n, pose in scene.poses("/robot/").items() if not np.allclose(pose, start[n], atol=1e-5)]
+        assert moved  # the fixture demo's object rises; the rollout's hand settles
+        if kind == "run":  # a rollout's label: the reference frame compared, one a step from frame 1
+            wait_text(page, f"reference frame: {FRAME + 1}")
 
         page.get_by_role("button", name="frame ▶").click()
-        wait_text(page, "frame 6")
+        wait_text(page, f"frame {FRAME + 1}")
         page.get_by_role("button", name="play").click()
-        deadline = time.monotonic() + 30
-        while not viewer.playing and time.monotonic() < deadline:
-            time.sleep(0.05)
-        viewer.run(seconds=1.0)  # playback at 1x: ~fps frames a second
-        assert viewer.t > 6
-        shots = os.environ.get("DEXTAG_VIEWER_SCREENSHOTS")
-        if shots:
-            page.get_by_role("button", name="pause").click()
-            viewer.set_frame(int(0.6 * (ep.frames - 1)))
-            time.sleep(2)
-            page.screenshot(path=str(Path(shots) / f"viewer_{kind}.png"))
+        page.get_by_role("button", name="pause").wait_for(timeout=180_000)
+        page.get_by_text(re.compile(rf"^frame (?!{FRAME + 1}$)\d+$")).first.wait_for(timeout=180_000)  # it plays
+        page.get_by_role("button", name="pause").click()
+        page.get_by_role("button", name="play").wait_for(timeout=180_000)
     finally:
-        viewer.server.stop()
-
-
-def test_cli_serves_the_page_and_prints_its_url(inputs):
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "dextag.cli", "view", str(inputs["dataset"]), "--port", str(port),
-                             "--seconds", "60"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        line = next((ln for ln in iter(proc.stdout.readline, "") if ln.startswith("dextag view:")), "")  # after viser's banner
-        assert f"http://127.0.0.1:{port}/" in line and "dataset" in line
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30) as page:
-            assert page.status == 200 and b"<html" in page.read().lower()
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+        page.close()
 
 
 def test_bad_input_is_one_line_and_exit_2(inputs, tmp_path, capsys):
@@ -148,6 +135,7 @@ def test_bad_input_is_one_line_and_exit_2(inputs, tmp_path, capsys):
         busy.listen()
         port = busy.getsockname()[1]
         cases = [([str(text), "--port", free], "notes.h5"),
+                 ([str(tmp_path / "missing.h5"), "--port", free], "missing.h5"),
                  ([str(tmp_path / "run_without_rollouts"), "--port", free], "rollouts"),
                  ([str(inputs["dataset"]), "--port", str(port)], f"--port {port}"),
                  ([str(inputs["dataset"]), "--demo", "nope", "--port", free], "--demo")]
