@@ -3,7 +3,8 @@ headless Chromium (Debian's package): the page is driven as a user would (the sl
 play/pause) and the scene is checked as the page was sent it (viser's websocket frames, `viewer_page.PageScene`).
 
 The three servers start at once and share one browser; the page renders at a quarter of its resolution per axis
-(viser's `?fixedDpr`), which is what keeps software WebGL fast enough for CI.
+(viser's `?fixedDpr`) to keep software WebGL's work small (on the loaded 2-core box the gain was within noise:
+frame 0 -> frame 3 took 8-10 s either way, once 2 s at full resolution).
 """
 
 from __future__ import annotations
