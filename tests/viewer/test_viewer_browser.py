@@ -83,7 +83,7 @@ def wait_text(page, text, timeout: float = 180_000) -> None:
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_view_serves_the_scene_and_the_slider_moves_it(kind, inputs, views, browser):
+def test_view_serves_the_scene_and_the_slider_moves_it(kind, browser, inputs, views):  # no Chromium: no servers
     view = views[kind]
     assert view.line.startswith(f"dextag view: {kind} ") and view.url == f"http://127.0.0.1:{view.port}/"
     page = browser.new_page(viewport=VIEWPORT)
@@ -104,9 +104,9 @@ def test_view_serves_the_scene_and_the_slider_moves_it(kind, inputs, views, brow
         np.testing.assert_allclose(scene.nodes["/robot/object"]["position"], expected[0], atol=1e-6)
         start = scene.poses("/robot/")
 
-        page.locator("[role=slider]").first.focus()  # the frame slider, by keyboard
+        thumb = page.locator("[role=slider]").first  # the frame slider, by keyboard
         for _ in range(FRAME):
-            page.keyboard.press("ArrowRight")
+            thumb.press("ArrowRight")
         wait_text(page, f"frame {FRAME}")
         np.testing.assert_allclose(scene.nodes["/robot/object"]["position"], expected[FRAME], atol=1e-6)
         moved = [n for n, pose in scene.poses("/robot/").items() if not np.allclose(pose, start[n], atol=1e-5)]

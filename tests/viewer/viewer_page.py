@@ -9,6 +9,7 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import msgspec
@@ -32,9 +33,9 @@ class ViewProcess:
 
     def __init__(self, path: Path, seconds: float = 900):
         self.port = free_port()
+        self.err = tempfile.TemporaryFile("w+")  # a file, not a pipe: nobody reads it while the server runs
         self.proc = subprocess.Popen([sys.executable, "-m", "dextag.cli", "view", str(path), "--port", str(self.port),
-                                      "--seconds", str(seconds)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True)
+                                      "--seconds", str(seconds)], stdout=subprocess.PIPE, stderr=self.err, text=True)
         self._line = None
 
     @property
@@ -43,7 +44,8 @@ class ViewProcess:
             self._line = next((ln for ln in iter(self.proc.stdout.readline, "") if ln.startswith("dextag view:")), "")
             if not self._line:
                 self.proc.wait(timeout=30)
-                raise RuntimeError(f"dextag view exited {self.proc.returncode}: {self.proc.stderr.read()[-2000:]}")
+                self.err.seek(0)
+                raise RuntimeError(f"dextag view exited {self.proc.returncode}: {self.err.read()[-2000:]}")
         return self._line
 
     @property
@@ -53,6 +55,7 @@ class ViewProcess:
     def stop(self) -> None:
         self.proc.terminate()
         self.proc.wait(timeout=30)
+        self.err.close()
 
 
 def launch(playwright):

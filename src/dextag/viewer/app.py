@@ -42,9 +42,9 @@ class Viewer:
         self.plot = None
         self.t, self.playing, self.handles = 0, False, {}
         self.pick.on_update(lambda _: self.show(self.pick.value))
-        self.slider.on_update(lambda _: self.set_frame(int(self.slider.value)))
+        self.slider.on_update(lambda _: self._follow_slider())
         self.play.on_click(lambda _: self.toggle())
-        self.step.on_click(lambda e: self.set_frame(self.t + (1 if "▶" in e.target.value else -1)))
+        self.step.on_click(lambda e: self._step(1 if "▶" in e.target.value else -1))
         self.show(self.pick.value)
 
     # ------------------------------------------------------------------------------------------- building
@@ -137,6 +137,17 @@ class Viewer:
                     f"{k}: `{v[t]}`" for k, v in ep.labels.items())
                 if int(self.slider.value) != t:
                     self.slider.value = t
+
+    def _follow_slider(self) -> None:
+        """The slider moved: show its value, read under the lock. viser runs callbacks on a thread pool, so an
+        earlier move's callback can run after a later one's; with the value read before the lock it pulled the
+        slider back to the earlier frame (the likely cause of a browser test that waited for frame 3 in vain)."""
+        with self.lock:
+            self.set_frame(int(self.slider.value))
+
+    def _step(self, delta: int) -> None:
+        with self.lock:  # two quick clicks: two frames, not the same frame twice
+            self.set_frame(self.t + delta)
 
     def toggle(self) -> None:
         self.playing = not self.playing
