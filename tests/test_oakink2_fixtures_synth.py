@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from dextag.data.demo import PHASES
 from dextag.data.importers.oakink2 import OakInk2Config, import_oakink2
 from dextag.errors import DextagError
 from dextag.geometry import quat_angle, quat_apply, quat_conj, quat_mul
@@ -71,7 +72,6 @@ def test_the_tree_reads_back_through_the_importer_as_the_generated_primitives(tr
 
 def test_cut_keeps_the_leading_phases_and_refuses_others(tmp_path):
     ctx = _Context.build("stick", "clean", 0, tmp_path, KINEMATIC)
-    from dextag.data.demo import PHASES
     from dextag.synth.generate import plan_rng
     from dextag.synth.script import DemoScripter
 
@@ -92,11 +92,39 @@ def test_cli_rejects_no_categories_and_unknown_ones(tmp_path):
 
 @pytest.mark.slow
 def test_physics_checked_draw_records_why_plans_fail(tmp_path):
-    """One plan per index simulated in physics (the cup's grasp does not hold the object through the lift on this
-    generator: measured 0 of every plan tried), then the kinematic fallback, listed as such."""
+    """One plan per index simulated in physics, then (where it failed) the kinematic fallback, listed as such."""
     cfg = dataclasses.replace(SynthConfig(), max_attempts=1)
     summary = generate_tree(tmp_path / "p", {"stick": 1}, cfg=cfg, fallback="kinematic", progress=False)
     cat = summary["categories"]["stick"]
     assert cat["plans_simulated"] >= 1 and cat["kept"] == 1
     assert cat["kept_physics_checked"] + cat["kept_kinematic"] == 1
     assert sum(cat["rejections"].values()) >= cat["kept_kinematic"]
+
+
+@pytest.mark.parametrize("category", ["stick", "cup"])
+def test_a_generated_primitive_holds_in_physics(category, tmp_path):
+    """One plan of the generator on the stick / cup (demo 0, attempt 0) simulated in MuJoCo with the human hand, the
+    object free: it follows the plan through the grasp, the lift and the turn, and passes the pen / hammer demos'
+    rules and the consistency replay (these objects' grasp config: `synth.motion.PLANS`)."""
+    cfg = dataclasses.replace(SynthConfig(), max_attempts=1)
+    ctx = _Context.build(category, "clean", 0, tmp_path, cfg)
+    d = draw_primitive(ctx, 0, CATEGORY_PHASES[category])
+    assert d.truth is not None and d.physics and d.rejections == []
+    m = d.truth.motion
+    assert d.truth.object_clearance.max() > 0.08  # lifted by the hand in physics, not by a script
+    assert d.truth.object_clearance.min() > -cfg.max_penetration
+    assert 4.0 < m.t[-1] < 8.0 and {PHASES[p] for p in np.unique(m.phase)} == set(CATEGORY_PHASES[category])
+
+
+def test_the_spoon_plan_stays_above_the_table(tmp_path):
+    """The spoon's scooping start tilts it tip down; its bowl reaches past the handle's end, which alone used to be
+    kept on the table: the plans pushed the bowl 10-12 mm into it from the reorientation on."""
+    ctx = _Context.build("spoon", "clean", 0, tmp_path, KINEMATIC)
+    from dextag.synth.generate import plan_rng
+    from dextag.synth.script import DemoScripter
+    from dextag.synth.truth import object_clearance
+
+    plan = DemoScripter(ctx.hands[0], ctx.obj, ctx.cfg.fps, plan_rng(0, 0, 0)).build()
+    functional = plan.phase == PHASES.index("functional")
+    clearance = object_clearance(ctx.obj, plan)
+    assert clearance.min() > -0.0005 and clearance[functional].min() < 0.01  # above it, and down near it to scoop

@@ -57,6 +57,9 @@ class ObjectSpec:
     # m, object frame: the point the tool does its job with (the pen's writing tip); None: no such point. The
     # tracking env's tool-point reward and limit follow it (`TrackingEnvConfig.rewards.tool_point`)
     functional_point: tuple[float, float, float] | None = None
+    # the human hand's grip effort in the synthetic demos' physics (`synth.replay.squeeze_offsets`): weight of the pad's
+    # inward surface normal against the direction to the other held pads (None: `ReplayConfig.squeeze_normal`)
+    squeeze_normal: float | None = None
     extras: dict = field(default_factory=dict)
 
     def part_masses(self) -> list[float]:

@@ -35,11 +35,14 @@ def _catalogue() -> dict[str, ObjectSpec]:
             Part("cylinder", (0.04, 0.05)),
             Part("box", (0.012, 0.006, 0.03), pos=(0.05, 0.0, 0.0)),
         ], rest_height=0.05),
-        # spoon: 12 cm flat handle + round bowl, 40 g
+        # spoon: 12 cm handle (12 mm x 8 mm, a wooden spoon's) resting on the table + round bowl, 40 g. The 4 mm handle
+        # floated 2 mm above the table and put the human pads' (r ~9.5 mm) contacts 33 deg below its top edges; at 8 mm
+        # they sit 13-25 deg below them. Its pinch squeezes along the line between the pads (squeeze_normal 0): pressing
+        # along their normals pushes it down, which the pads' friction then has to hold as well
         "spoon": ObjectSpec("spoon", 0.04, [
-            Part("box", (0.06, 0.006, 0.002), pos=(-0.035, 0.0, 0.0)),
+            Part("box", (0.06, 0.006, 0.004), pos=(-0.035, 0.0, 0.0)),
             Part("cylinder", (0.02, 0.004), pos=(0.045, 0.0, 0.0)),
-        ], rest_height=0.004),
+        ], rest_height=0.004, squeeze_normal=0.0),
         # stick: 24 mm x 300 mm wooden dowel, 80 g
         "stick": ObjectSpec("stick", 0.08, [Part("cylinder", (0.012, 0.15), quat=_ALONG_X)], rest_height=0.012,
                             symmetry_axis=(1.0, 0.0, 0.0)),

@@ -92,7 +92,7 @@ def object_mesh(category: str):
     if category == "cup":
         parts = [cyl(0.04, 0.05), box((0.012, 0.006, 0.03), (0.05, 0, 0))]
     elif category == "spoon":
-        parts = [box((0.06, 0.006, 0.002), (-0.035, 0, 0)), cyl(0.02, 0.004, pos=(0.045, 0, 0))]
+        parts = [box((0.06, 0.006, 0.004), (-0.035, 0, 0)), cyl(0.02, 0.004, pos=(0.045, 0, 0))]
     elif category == "stick":
         parts = [cyl(0.012, 0.15, along_x=True)]
     elif category == "plate":

@@ -28,7 +28,20 @@ class ObjectPlan:
     # the pickup grasp holds it; the task's reorientation is then done by the wrist, not by sliding fingers)
     functional_roll: float  # rad about that axis
     motion: str  # "write" | "swing" | "stir" | "scoop" | "pour"
-    pickup_on_table: bool = False  # the pickup grasp is synthesized with the table (contacts the pads can reach)
+    pickup_on_table: bool = False  # the pickup grasp is synthesized with the table (contacts the pads can reach),
+    # and its preshape lets the hand come in along its palm normal clear of the object and the table
+    approach_behind: bool = False  # the approach starts behind its last straight segment (backed off along the palm
+    # normal, then up), not up and back from the grasp: a side grasp of an upright cup otherwise comes down over the
+    # cup (seed 0, demo 1: 121 N on the palm, the cup shoved 17 mm; with it, that plan's thumb still hits the cup)
+    rest_yaw: tuple[float, float] | None = None  # rad, range of an upright object's yaw at rest (None: any). The cup's
+    # handle (object +x) facing the hand is hit by the palm on the way in (seed 0: the 6 of 12 plans with it within
+    # 60 deg of the palm failed; the 2 that held had it at 41 and 113 deg; the cup's rate did not rise with it: 1 of 8)
+    regrasp: bool = True  # False: the functional grasp is the pickup grasp itself (`functional` unused): the object
+    # keeps its pose in the hand and the wrist alone turns it (a re-synthesized grasp moves it up to ~1 cm / 7 deg in
+    # the hand during the reorientation, which a cup's wrap let go of in physics)
+    functional_clearance: float | None = None  # m: the tool-on-table motions (write, scoop) keep the object's lowest
+    # point this far above the table (None: the handle's end rests on it at the handle's rim height, the pen's tip;
+    # a spoon's bowl reaches past the handle's end and went ~1 cm into the table)
 
 
 PLANS: dict[str, ObjectPlan] = {
@@ -39,17 +52,24 @@ PLANS: dict[str, ObjectPlan] = {
         GraspTemplate("top", "pinch", (0, 1, 2, 3), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True, handle_s=0.55),
         GraspTemplate("top", "pinch", (0, 1, 2, 3), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True, handle_s=0.55), None,
         0.0, "swing"),
+    # stick, spoon: the hammer's pinch with the thumb opposed (the contacts at or below the handle's equator, where
+    # the squeeze also cradles it; a grasp whose pads sit on the upper half pushes the object into the table and
+    # slides off it when lifting), formed with the table, and the task's turn done by the wrist (functional grasp =
+    # pickup grasp: the in-hand slides to a power / tripod grasp of the kinematic plans drop the object in physics)
     "stick": ObjectPlan(
-        GraspTemplate("top", "power", (0, 1, 2, 3), up_bias=(-0.6, 0.0, 0.0)),
-        GraspTemplate("power", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.02),
-                      handle_s=-0.5), (0.0, 0.955, 0.296), 0.0, "stir"),
-    "spoon": ObjectPlan(
-        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(-0.2, 0.0, 0.0), handle_s=-0.3),
-        GraspTemplate("tripod", "tripod", (0, 1, 2), handle_s=-0.5), (0.55, -0.14, 0.82), 0.0, "scoop"),
+        GraspTemplate("top", "pinch", (0, 1, 2, 3), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True),
+        GraspTemplate("top", "pinch", (0, 1, 2, 3), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True), None, 0.0, "stir",
+        pickup_on_table=True, regrasp=False),
+    "spoon": ObjectPlan(  # pinched at the neck, over the centre of mass
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True, handle_s=0.8),
+        GraspTemplate("pinch", "pinch", (0, 1, 2), up_bias=(0.4, 0.0, 0.0), oppose_thumb=True, handle_s=0.8), None,
+        0.0, "scoop", pickup_on_table=True, regrasp=False, functional_clearance=0.002),
+    # cup: the side wrap, its preshape opened finger by finger where the hand then comes in clear of the body
+    # (pickup_on_table; where the thumb's base already touches the cup in the grasp, no preshape clears it), from behind
     "cup": ObjectPlan(
         GraspTemplate("side", "power", (0, 1, 2, 3, 4), palm_contact=True),
-        GraspTemplate("side", "power", (0, 1, 2, 3, 4), palm_contact=True, center_offset=(0.0, 0.0, 0.005)),
-        (0.0, 1.0, 0.0), 0.0, "pour"),
+        GraspTemplate("side", "power", (0, 1, 2, 3, 4), palm_contact=True), None, 0.0, "pour", pickup_on_table=True,
+        approach_behind=True, rest_yaw=(0.5, 2.0), regrasp=False),
 }
 
 

@@ -3,7 +3,7 @@
 `dextag data oakink2-fixtures OUT --cup 12 --spoon 12 --stick 12` (the default source `synth`): for each category,
 demonstrations are planned by `synth.script.DemoScripter` on that object's shape (the builtin cup / spoon / stick,
 whose meshes the tree carries), cut to the right-hand primitive `phases` (`CATEGORY_PHASES`: approach + pickup +
-reorient, i.e. grasp, lift and turn, 4-6 s; the spoon's grasp and lift, 2.5-3 s), driven in MuJoCo with the human
+reorient, i.e. grasp, lift and turn, 4-6 s), driven in MuJoCo with the human
 hand (`synth.truth.simulate_plan`, the object free),
 and judged by the rules the pen and hammer demos pass (`synth.truth.rejection`: on plan, lifted, no penetration,
 supported, fingers in order; and the consistency replay). A plan that fails is redrawn (`SynthConfig.max_attempts`);
@@ -48,9 +48,9 @@ from dextag.synth.truth import (CONTACT_GAP, Truth, object_clearance, part_gaps,
 from dextag.utils.atomic import write_text_atomic
 
 PRIMITIVE_PHASES = ("approach", "pickup", "reorient")
-# per category: the generator's spoon plans push the spoon ~1 cm into the table from the reorientation on (measured on
-# seeds 0, demos 0-2), so its primitive is the grasp and lift
-CATEGORY_PHASES = {"cup": PRIMITIVE_PHASES, "spoon": ("approach", "pickup"), "stick": PRIMITIVE_PHASES}
+# per category (the same for all three since the spoon's scooping start keeps its bowl above the table:
+# `ObjectPlan.functional_clearance`; before, its plans pushed it ~1 cm into the table from the reorientation on)
+CATEGORY_PHASES = {"cup": PRIMITIVE_PHASES, "spoon": PRIMITIVE_PHASES, "stick": PRIMITIVE_PHASES}
 # dextag finger f (thumb, index, middle, ring, little) -> its MANO joint slots (MCP, PIP, DIP)
 MANO_SLOTS = {0: (13, 14, 15), 1: (1, 2, 3), 2: (4, 5, 6), 3: (10, 11, 12), 4: (7, 8, 9)}
 
@@ -241,12 +241,12 @@ def main(argv: list[str]) -> int:
         seed: int = 0
         phases: tuple[str, ...] | None = None
         """synth: the leading phases of each demonstration kept as the right-hand primitive (default per category:
-        approach pickup reorient; spoon approach pickup)"""
+        approach pickup reorient)"""
         max_draws: int | None = None
         """synth: demo indices tried per category before giving up (default 3 x the count)"""
-        max_attempts: int = 1
-        """synth: plans simulated per demo index until one holds in physics (0: none, the kinematic plans only; the
-        generator's cup / spoon / stick plans measured 0 % in physics, see README)"""
+        max_attempts: int = SynthConfig().max_attempts
+        """synth: plans simulated per demo index until one holds in physics (0: none, the kinematic plans only; see
+        README for the measured rates per category)"""
         fallback: Literal["none", "kinematic"] = "kinematic"
         """synth: when no plan of an index holds in physics, keep its kinematic plan (listed in fixture_summary.json)"""
         seconds: float = 2.5

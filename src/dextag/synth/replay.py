@@ -169,13 +169,15 @@ def rotation_error_deg(q_sim: np.ndarray, q_ref: np.ndarray, symmetry_axis) -> n
 def squeeze_offsets(motion: HandMotion, params: HumanHandParams, object_name: str, cfg: ReplayConfig) -> np.ndarray:
     """(T,20) joint offsets that press each held finger's pad into the object (grip effort, not motion).
 
-    For finger f held at frame t: delta_f = w_f(t) squeeze unit(J_f^T d_f), d_f = unit(c - p_f) + squeeze_normal (-n_f),
+    For finger f held at frame t: delta_f = w_f(t) squeeze unit(J_f^T d_f), d_f = unit(c - p_f) + squeeze_normal (-n_f)
+    (the object's `ObjectSpec.squeeze_normal` where it sets one),
     c the centroid of the held pads p (the fingers close on each other, internal force), n the object's outward
     normal at the pad; w_f ramps from 0 to 1 over `squeeze_ramp` s after the pad first touches the object while held
     (a finger that arrives first does not shove the object away before the others close).
     """
     hand = HumanHand.build(params)
-    obj = ObjectGeom.from_spec(object_name, get_object(object_name))
+    spec = get_object(object_name)
+    obj = ObjectGeom.from_spec(object_name, spec)
     q = torch.as_tensor(motion.q, dtype=torch.float64)
     wr = quat_to_mat(torch.as_tensor(motion.wrist_quat))
     orr = quat_to_mat(torch.as_tensor(motion.object_quat))
@@ -190,7 +192,7 @@ def squeeze_offsets(motion: HandMotion, params: HumanHandParams, object_name: st
     centre = (fk.tip_pos * h[..., None]).sum(1) / h.sum(1, keepdim=True).clamp_min(1.0)  # (T,3)
     to_c = centre[:, None] - fk.tip_pos
     to_c = to_c / to_c.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-    push = to_c + cfg.squeeze_normal * (-n_palm)
+    push = to_c + (cfg.squeeze_normal if spec.squeeze_normal is None else spec.squeeze_normal) * (-n_palm)
     d = (jac.transpose(-1, -2) @ push[..., None]).squeeze(-1)  # (T,5,4)
     d = d / d.norm(dim=-1, keepdim=True).clamp_min(1e-9) * cfg.squeeze
     ramp = _ramp(_latched(motion.held, motion.pad_contact), cfg.squeeze_ramp * motion.fps)

@@ -21,13 +21,15 @@ from dextag.paths.writing import PenWritingConfig, text_tip_path, writing_segmen
 from dextag.synth.grasp import (Grasp, GraspTemplate, HandGeometry, _project_to_offset, _rot_between, _sdf_and_normal,
                                 contact_ik, finger_contact_gap, finger_of_body, hand_object_gaps, release_penetrating,
                                 posture, synthesize_grasp)
-from dextag.synth.human_hand import HumanHand
+from dextag.synth.human_hand import HumanHand, body_frames
 from dextag.synth.motion import (PHASE_ID, PLANS, TrueMotion, _interp_on_handle, _palm_down_rot, _rot, _slerp_rot,
                                  min_jerk)
 from dextag.synth.object_geom import ObjectGeom
 
 Tensor = torch.Tensor
 F64 = torch.float64
+APPROACH_BACKOFF = 0.06  # m: the approach ends with the hand moving this far in along its palm normal
+APPROACH_GAP = 0.002  # m: what a table-aware preshape (`_preshape(table=...)`) keeps from the object on the way in
 
 
 class DemoScripter:
@@ -55,7 +57,8 @@ class DemoScripter:
         return synthesize_grasp(self.hand, self.geom, self.obj, template, rot_palm, self.rng, n_candidates=10,
                                 table=table)
 
-    def _preshape(self, g: Grasp, opening: float = 0.018, on_table: bool = False) -> Tensor:
+    def _preshape(self, g: Grasp, opening: float = 0.018, on_table: bool = False,
+                  table: tuple[Tensor, float] | None = None) -> Tensor:
         """Joints with the held pads backed off `opening` m from their targets (for closing and releasing).
 
         `on_table`: the grasp closes on an object resting on the table (a pickup). The held fingers then open
@@ -63,13 +66,18 @@ class DemoScripter:
         by `opening` with no hand part deeper than 2.5 mm in the object along the way (else the Cartesian
         back-off below). Cartesian back-off targets can be out of reach there (a thumb under the handle's equator
         would have to back off into the table): the IK then hooks the finger against its joint limits, and
-        closing from there sweeps it through the object."""
+        closing from there sweeps it through the object.
+
+        `table` (with `on_table`; world up in the object frame, object-origin height, as `synthesize_grasp`'s): the
+        preshape must also let the hand come in along its palm normal (the approach's last `APPROACH_BACKOFF` m) with
+        no part within `APPROACH_GAP` of the object, and keep every hand part above the table: a wrap around a cup's
+        body otherwise sweeps the thumb through the cup on the way in and knocks it over."""
         held = torch.zeros(1, 5, dtype=torch.bool)
         held[0, list(g.template.contact_fingers)] = True
         q_open = posture("open")
         if on_table:
             fingers = list(g.template.contact_fingers)
-            alphas = torch.tensor([0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0], dtype=F64)
+            alphas = torch.linspace(0.1, 1.0, 10, dtype=F64)
             path = torch.linspace(0.25, 1.0, 4, dtype=F64)  # points on the closing line, as fractions of alpha
             frac = (alphas[:, None] * path[None]).reshape(-1)  # (A*4,)
             mask = torch.zeros(20, dtype=F64)
@@ -84,6 +92,11 @@ class DemoScripter:
             per = per.reshape(len(alphas), len(path), 5)
             clear = (per[:, -1, fingers] >= opening).all(1)  # the preshape itself clears every held pad
             clean = (cap_gap.amin(1).reshape(len(alphas), len(path)) >= -0.0025).all(1)  # closing sweeps nothing
+            if table is not None:
+                q = self._preshape_per_finger(g, opening, table)
+                if q is not None:
+                    return q
+                clean &= self._approach_clear(qs.reshape(len(alphas), len(path), 20)[:, -1], g, table)
             ok = (clear & clean).nonzero()
             if len(ok):
                 return qs.reshape(len(alphas), len(path), 20)[int(ok[0]), -1]
@@ -96,6 +109,61 @@ class DemoScripter:
                           (pad + opening * away)[None], held, iters=6)
         return q[0]
 
+    def _preshape_per_finger(self, g: Grasp, opening: float, table: tuple[Tensor, float]) -> Tensor | None:
+        """Each held finger opened by its own smallest step along one of two joint-space lines: toward the `open`
+        posture, or straightening its two distal joints (a wrap's thumb opened toward `open` swings into a cup), so
+        its pad clears the object by `opening` and closing sweeps no part deeper than the grasp's own contact
+        (+0.5 mm, at least 2.5 mm). One step for all fingers leaves the fast-opening ones 5-6 cm out and the first pad
+        in shoves a light object aside. None where a finger has no such step or the hand cannot come in clear
+        (`_approach_clear`)."""
+        fingers = list(g.template.contact_fingers)
+        alphas = torch.linspace(0.1, 1.0, 10, dtype=F64)
+        path = torch.linspace(0.25, 1.0, 4, dtype=F64)
+        frac = (alphas[:, None] * path[None]).reshape(-1)  # (A*P,)
+        straight = g.q.clone()
+        straight.view(5, 4)[:, 2:] = 0.0
+        lines = torch.stack([posture("open") - g.q, straight - g.q])  # (2,20)
+        qs = g.q[None, None] + frac[None, :, None] * lines[:, None]  # (2,A*P,20)
+        m = qs.shape[0] * qs.shape[1]
+        cap_gap, _ = hand_object_gaps(self.hand, self.geom, self.obj, qs.reshape(m, 20), torch.zeros(m, 3, dtype=F64),
+                                      torch.eye(3, dtype=F64).expand(m, 3, 3), g.obj_pos.expand(m, 3),
+                                      g.obj_rot.expand(m, 3, 3))
+        per, _ = finger_contact_gap(self.geom, cap_gap, torch.ones(m, 1, dtype=F64))
+        per = per.reshape(2, len(alphas), len(path), 5)
+        cap0, _ = hand_object_gaps(self.hand, self.geom, self.obj, g.q[None], torch.zeros(1, 3, dtype=F64),
+                                   torch.eye(3, dtype=F64)[None], g.obj_pos[None], g.obj_rot[None])
+        floor = torch.minimum(finger_contact_gap(self.geom, cap0, torch.ones(1, 1, dtype=F64))[0][0] - 0.0005,
+                              torch.tensor(-0.0025, dtype=F64))  # (5,)
+        ok = (per[:, :, -1] >= opening) & (per >= floor).all(2)  # (2,A,5)
+        q = g.q.clone()
+        for f in fingers:
+            cand = [(float(alphas[a]), line) for line in range(2) for a in range(len(alphas)) if ok[line, a, f]]
+            if not cand:
+                return None
+            a, line = min(cand)
+            q[4 * f:4 * f + 4] = g.q[4 * f:4 * f + 4] + a * lines[line, 4 * f:4 * f + 4]
+        return q if bool(self._approach_clear(q[None], g, table)[0]) else None
+
+    def _approach_clear(self, q: Tensor, g: Grasp, table: tuple[Tensor, float]) -> Tensor:
+        """(A,) bool per candidate preshape q (A,20): the hand at q, backed off 0 < d <= `APPROACH_BACKOFF` along its
+        palm normal from grasp g, keeps `APPROACH_GAP` from the object, and every hand part is above the table."""
+        a = len(q)
+        ds = torch.linspace(0.0, APPROACH_BACKOFF, 7, dtype=F64)[1:]
+        qq = q.repeat_interleave(len(ds), 0)
+        obj_pos = g.obj_pos[None] + ds.repeat(a)[:, None] * torch.tensor([1.0, 0.0, 0.0], dtype=F64)
+        m = len(qq)
+        eye = torch.eye(3, dtype=F64).expand(m, 3, 3)
+        cap_gap, palm_gap = hand_object_gaps(self.hand, self.geom, self.obj, qq, torch.zeros(m, 3, dtype=F64), eye,
+                                             obj_pos, g.obj_rot.expand(m, 3, 3))
+        off = (torch.minimum(cap_gap.amin(1), palm_gap.amin(1)) >= APPROACH_GAP).reshape(a, len(ds)).all(1)
+        up_o, h0 = table
+        pn = g.obj_rot @ up_o.to(F64)  # world up in the palm frame
+        fk = self.hand.chain.fk(q)
+        bpos, brot = body_frames(fk, torch.zeros(a, 3, dtype=F64), torch.eye(3, dtype=F64).expand(a, 3, 3))
+        pts = bpos[:, self.geom.cap_body] + (brot[:, self.geom.cap_body] @ self.geom.cap_pos[None, :, :, None]).squeeze(-1)
+        height = pts @ pn + (h0 - float(pn @ g.obj_pos)) - self.geom.cap_r  # above the table, at the grasp
+        return off & (height.amin(1) >= 0.0)
+
     # --- the script ------------------------------------------------------------------------------
     def build(self) -> TrueMotion:
         rng, obj, plan = self.rng, self.obj, self.plan
@@ -104,7 +172,7 @@ class DemoScripter:
         # long objects lie roughly across the reach direction, the hammer head to the thumb side
         yaw = float(rng.uniform(np.pi / 2 - 0.5, np.pi / 2 + 0.5))
         if obj.upright:
-            yaw = float(rng.uniform(-np.pi, np.pi))
+            yaw = float(rng.uniform(*(plan.rest_yaw or (-np.pi, np.pi))))
         o_pos0, o_rot0 = self._rest_pose(xy, yaw)
 
         # pickup grasp: palm down over the handle (side grasp for an upright cup)
@@ -122,13 +190,15 @@ class DemoScripter:
         w_pos_g1 = o_pos0 - w_rot_g1 @ g1.obj_pos
 
         # functional grasp: the handle along the plan's palm direction
-        if plan.functional_axis_palm is None:
+        if not plan.regrasp:
+            r_f = g1.obj_rot
+        elif plan.functional_axis_palm is None:
             r_f = _rot(g1.obj_rot @ obj.handle_axis * (plan.functional_roll + rng.normal(0, 0.1))) @ g1.obj_rot
         else:
             axis_f = torch.tensor(plan.functional_axis_palm, dtype=F64)
             r_f = _rot(axis_f / axis_f.norm() * (plan.functional_roll + rng.normal(0, 0.1))) @ _rot_between(
                 obj.handle_axis, axis_f / axis_f.norm())
-        g2 = self._grasp(plan.functional, r_f)
+        g2 = self._grasp(plan.functional, r_f) if plan.regrasp else g1
 
         T = {k: self._frames(v) for k, v in dict(
             approach=rng.uniform(1.2, 2.0), close=rng.uniform(0.5, 0.8), lift=rng.uniform(0.6, 1.0),
@@ -151,14 +221,17 @@ class DemoScripter:
         held1 = np.isin(np.arange(5), plan.pickup.contact_fingers)
         held2 = np.isin(np.arange(5), plan.functional.contact_fingers)
         q_open = posture("open") + torch.as_tensor(rng.normal(0, 0.04, 20))
-        q_pre1 = self._preshape(g1, on_table=plan.pickup_on_table)
+        q_pre1 = self._preshape(g1, on_table=plan.pickup_on_table, table=table)
 
         # 1. approach: from a start pose 25-35 cm back and up, to 6 cm above the grasp, then down
         n = T["approach"]
         u = min_jerk(np.linspace(0, 1, n))
-        start = w_pos_g1 + torch.tensor([-rng.uniform(0.04, 0.12), rng.uniform(-0.1, 0.1), rng.uniform(0.12, 0.2)],
-                                        dtype=F64)
-        above = w_pos_g1 - 0.06 * w_rot_g1[:, 0]  # backed off along the palm normal
+        back = torch.tensor([-rng.uniform(0.04, 0.12), rng.uniform(-0.1, 0.1), rng.uniform(0.12, 0.2)], dtype=F64)
+        above = w_pos_g1 - APPROACH_BACKOFF * w_rot_g1[:, 0]  # backed off along the palm normal
+        if plan.approach_behind:  # further back along the palm normal than `above`, then sideways and up
+            start = above + back[0] * w_rot_g1[:, 0] + back * torch.tensor([0.0, 1.0, 1.0], dtype=F64)
+        else:
+            start = w_pos_g1 + back
         w_rot_start = _rot(rng.normal(0, 0.25, 3)) @ w_rot_g1
         k = int(0.65 * n)
         path = np.concatenate([
@@ -337,6 +410,9 @@ class DemoScripter:
                 tip = self._stroke_tip_path(n, w_pos0, motion) + rim
             o_rot_t = np.tile(o_rot.numpy(), (n, 1, 1))
             op = tip - np.einsum("tij,j->ti", o_rot_t, tip_local.numpy())
+            if self.plan.functional_clearance is not None:  # the whole object above the table, not only the tip
+                low = float((self.samples.numpy() @ o_rot.numpy().T)[:, 2].min()) + op[:, 2]
+                op[:, 2] += np.maximum(self.plan.functional_clearance - low, 0.0)
             wr = o_rot_t @ g.obj_rot.numpy().T
             wp = op - np.einsum("tij,j->ti", wr, g.obj_pos.numpy())
             return wp, wr, op, o_rot_t
