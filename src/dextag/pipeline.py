@@ -22,9 +22,8 @@ from dextag.report import write_report
 from dextag.utils.atomic import write_text_atomic
 
 
-# committed pen-pickup teacher (results/paper_noise/README.md): the 5.4 M-step seed-0 teacher fine-tuned 2 M steps on 36
-# other demos (seed 2), so that it transfers to the demo's new ones (3/12 of them lifted zero-shot, replay 0)
-SHIPPED_TEACHERS = {"pen": "results/paper_noise/pen-pickup_36demos_from5M"}
+# committed pen-pickup teacher (results/paper_noise): 7/12 pens lifted on its own (seed-0) demos at 2 M env steps
+SHIPPED_TEACHERS = {"pen": "results/paper_noise/pen-pickup_s0_2M_pull"}
 
 
 def teacher_init(cfg: "DemoConfig") -> str | None:
