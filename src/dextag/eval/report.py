@@ -229,9 +229,13 @@ def write_ablation_report(results: list[dict], out: Path, header: str, labels: d
 
 
 def merge_summary(path: Path, task: str, entry: dict) -> None:
-    """Set `task`'s entry in the JSON object at `path` (created if missing), keeping the other tasks."""
+    """Merge `task`'s entry into the JSON object at `path` (created if missing): the other tasks, and the seeds and
+    variants of this task that `entry` does not hold, are kept (an ablation run for one variant adds to the table)."""
     data = json.loads(path.read_text()) if path.exists() else {}
-    data[task] = entry
+    seeds = {k: dict(v) for k, v in data.get(task, {}).get("seeds", {}).items()}
+    for seed, variants in entry.get("seeds", {}).items():
+        seeds.setdefault(seed, {}).update(variants)
+    data[task] = {**data.get(task, {}), **entry, "seeds": seeds}
     write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
