@@ -30,6 +30,8 @@ Tensor = torch.Tensor
 F64 = torch.float64
 APPROACH_BACKOFF = 0.06  # m: the approach ends with the hand moving this far in along its palm normal
 APPROACH_GAP = 0.002  # m: what a table-aware preshape (`_preshape(table=...)`) keeps from the object on the way in
+PRESHAPE_ALPHAS = torch.linspace(0.1, 1.0, 10, dtype=F64)  # opening steps tried along a joint-space line
+PRESHAPE_PATH = torch.linspace(0.25, 1.0, 4, dtype=F64)  # points on the closing line, as fractions of a step
 
 
 class DemoScripter:
@@ -57,46 +59,47 @@ class DemoScripter:
         return synthesize_grasp(self.hand, self.geom, self.obj, template, rot_palm, self.rng, n_candidates=10,
                                 table=table)
 
-    def _preshape(self, g: Grasp, opening: float = 0.018, on_table: bool = False,
-                  table: tuple[Tensor, float] | None = None) -> Tensor:
+    def _grasp_gaps(self, g: Grasp, qs: Tensor) -> Tensor:
+        """(M, capsules) hand-object gaps of the hand at joints qs (M,20) with the object at grasp g's pose."""
+        m = len(qs)
+        cap_gap, _ = hand_object_gaps(self.hand, self.geom, self.obj, qs, torch.zeros(m, 3, dtype=F64),
+                                      torch.eye(3, dtype=F64).expand(m, 3, 3), g.obj_pos.expand(m, 3),
+                                      g.obj_rot.expand(m, 3, 3))
+        return cap_gap
+
+    def _preshape(self, g: Grasp, opening: float = 0.018, table: tuple[Tensor, float] | None = None) -> Tensor:
         """Joints with the held pads backed off `opening` m from their targets (for closing and releasing).
 
-        `on_table`: the grasp closes on an object resting on the table (a pickup). The held fingers then open
-        along the joint-space line toward the `open` posture, by the smallest step that clears every held pad
-        by `opening` with no hand part deeper than 2.5 mm in the object along the way (else the Cartesian
-        back-off below). Cartesian back-off targets can be out of reach there (a thumb under the handle's equator
-        would have to back off into the table): the IK then hooks the finger against its joint limits, and
-        closing from there sweeps it through the object.
-
-        `table` (with `on_table`; world up in the object frame, object-origin height, as `synthesize_grasp`'s): the
-        preshape must also let the hand come in along its palm normal (the approach's last `APPROACH_BACKOFF` m) with
-        no part within `APPROACH_GAP` of the object, and keep every hand part above the table: a wrap around a cup's
-        body otherwise sweeps the thumb through the cup on the way in and knocks it over."""
+        `table` (world up in the object frame, object-origin height, as `synthesize_grasp`'s): the grasp closes on an
+        object resting on the table (a pickup). Each held finger is then opened by its own step
+        (`_preshape_per_finger`), or, where that finds none, all of them along the joint-space line toward the `open`
+        posture, by the smallest step that clears every held pad by `opening` with no hand part deeper than 2.5 mm in
+        the object along the way (else the Cartesian back-off below). Cartesian back-off targets can be out of reach
+        there (a thumb under the handle's equator would have to back off into the table): the IK then hooks the
+        finger against its joint limits, and closing from there sweeps it through the object. The preshape must also
+        let the hand come in along its palm normal (the approach's last `APPROACH_BACKOFF` m) with no part within
+        `APPROACH_GAP` of the object, and keep every hand part above the table: a wrap around a cup's body otherwise
+        sweeps the thumb through the cup on the way in and knocks it over."""
         held = torch.zeros(1, 5, dtype=torch.bool)
         held[0, list(g.template.contact_fingers)] = True
         q_open = posture("open")
-        if on_table:
+        if table is not None:
+            q = self._preshape_per_finger(g, opening, table)  # first: each finger by its own step
+            if q is not None:
+                return q
             fingers = list(g.template.contact_fingers)
-            alphas = torch.linspace(0.1, 1.0, 10, dtype=F64)
-            path = torch.linspace(0.25, 1.0, 4, dtype=F64)  # points on the closing line, as fractions of alpha
+            alphas, path = PRESHAPE_ALPHAS, PRESHAPE_PATH
             frac = (alphas[:, None] * path[None]).reshape(-1)  # (A*4,)
             mask = torch.zeros(20, dtype=F64)
             for f in fingers:
                 mask[4 * f:4 * f + 4] = 1.0
             qs = g.q[None] + frac[:, None] * mask * (q_open - g.q)[None]
-            m = len(qs)
-            cap_gap, _ = hand_object_gaps(self.hand, self.geom, self.obj, qs, torch.zeros(m, 3, dtype=F64),
-                                          torch.eye(3, dtype=F64).expand(m, 3, 3), g.obj_pos.expand(m, 3),
-                                          g.obj_rot.expand(m, 3, 3))
-            per, _ = finger_contact_gap(self.geom, cap_gap, torch.ones(m, 1, dtype=F64))
+            cap_gap = self._grasp_gaps(g, qs)
+            per, _ = finger_contact_gap(self.geom, cap_gap, torch.ones(len(qs), 1, dtype=F64))
             per = per.reshape(len(alphas), len(path), 5)
             clear = (per[:, -1, fingers] >= opening).all(1)  # the preshape itself clears every held pad
             clean = (cap_gap.amin(1).reshape(len(alphas), len(path)) >= -0.0025).all(1)  # closing sweeps nothing
-            if table is not None:
-                q = self._preshape_per_finger(g, opening, table)
-                if q is not None:
-                    return q
-                clean &= self._approach_clear(qs.reshape(len(alphas), len(path), 20)[:, -1], g, table)
+            clean &= self._approach_clear(qs.reshape(len(alphas), len(path), 20)[:, -1], g, table)
             ok = (clear & clean).nonzero()
             if len(ok):
                 return qs.reshape(len(alphas), len(path), 20)[int(ok[0]), -1]
@@ -117,21 +120,16 @@ class DemoScripter:
         in shoves a light object aside. None where a finger has no such step or the hand cannot come in clear
         (`_approach_clear`)."""
         fingers = list(g.template.contact_fingers)
-        alphas = torch.linspace(0.1, 1.0, 10, dtype=F64)
-        path = torch.linspace(0.25, 1.0, 4, dtype=F64)
+        alphas, path = PRESHAPE_ALPHAS, PRESHAPE_PATH
         frac = (alphas[:, None] * path[None]).reshape(-1)  # (A*P,)
         straight = g.q.clone()
         straight.view(5, 4)[:, 2:] = 0.0
         lines = torch.stack([posture("open") - g.q, straight - g.q])  # (2,20)
         qs = g.q[None, None] + frac[None, :, None] * lines[:, None]  # (2,A*P,20)
         m = qs.shape[0] * qs.shape[1]
-        cap_gap, _ = hand_object_gaps(self.hand, self.geom, self.obj, qs.reshape(m, 20), torch.zeros(m, 3, dtype=F64),
-                                      torch.eye(3, dtype=F64).expand(m, 3, 3), g.obj_pos.expand(m, 3),
-                                      g.obj_rot.expand(m, 3, 3))
-        per, _ = finger_contact_gap(self.geom, cap_gap, torch.ones(m, 1, dtype=F64))
+        per, _ = finger_contact_gap(self.geom, self._grasp_gaps(g, qs.reshape(m, 20)), torch.ones(m, 1, dtype=F64))
         per = per.reshape(2, len(alphas), len(path), 5)
-        cap0, _ = hand_object_gaps(self.hand, self.geom, self.obj, g.q[None], torch.zeros(1, 3, dtype=F64),
-                                   torch.eye(3, dtype=F64)[None], g.obj_pos[None], g.obj_rot[None])
+        cap0 = self._grasp_gaps(g, g.q[None])
         floor = torch.minimum(finger_contact_gap(self.geom, cap0, torch.ones(1, 1, dtype=F64))[0][0] - 0.0005,
                               torch.tensor(-0.0025, dtype=F64))  # (5,)
         ok = (per[:, :, -1] >= opening) & (per >= floor).all(2)  # (2,A,5)
@@ -221,7 +219,7 @@ class DemoScripter:
         held1 = np.isin(np.arange(5), plan.pickup.contact_fingers)
         held2 = np.isin(np.arange(5), plan.functional.contact_fingers)
         q_open = posture("open") + torch.as_tensor(rng.normal(0, 0.04, 20))
-        q_pre1 = self._preshape(g1, on_table=plan.pickup_on_table, table=table)
+        q_pre1 = self._preshape(g1, table=table)
 
         # 1. approach: from a start pose 25-35 cm back and up, to 6 cm above the grasp, then down
         n = T["approach"]
