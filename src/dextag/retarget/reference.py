@@ -34,7 +34,7 @@ from dextag.assets.xarm7 import adapter_transform
 from dextag.constants import GEOM_GATE_DISTANCE
 from dextag.data.store import open_dataset, write_dataset
 from dextag.errors import DextagError
-from dextag.geometry import inverse_transform_points, quat_apply, quat_conj, quat_to_mat
+from dextag.geometry import inverse_transform_points, quat_apply, quat_conj, quat_to_mat, transform_points
 from dextag.kinematics.chain import XARM_HOME, ArmChain, HandChain
 from dextag.kinematics.ik import ArmIKConfig, HandIKConfig, clearance_residual, rot_error, solve_arm, solve_hand
 from dextag.retarget.table_check import ARM_TABLE_KEY, arm_table_contact
@@ -176,11 +176,9 @@ def geometric_contact_gates(fingertip_pos: np.ndarray, wrist_pos: np.ndarray, wr
                             object_pos: np.ndarray, object_quat: np.ndarray, parts, distance: float) -> np.ndarray:
     """(T,5) bool: the demo's fingertip (wrist frame) within `distance` of the object's surface (or inside it),
     with the object at its estimated pose. Non-finite frames read False."""
-    tips = torch.as_tensor(np.asarray(fingertip_pos), dtype=F64)
-    q = torch.as_tensor(np.asarray(wrist_quat), dtype=F64)[:, None].expand(-1, tips.shape[1], 4)
-    world = torch.as_tensor(np.asarray(wrist_pos), dtype=F64)[:, None] + quat_apply(q, tips)
-    local = inverse_transform_points(torch.as_tensor(np.asarray(object_pos), dtype=F64),
-                                     torch.as_tensor(np.asarray(object_quat), dtype=F64), world)
+    f64 = lambda a: torch.as_tensor(np.asarray(a), dtype=F64)
+    world = transform_points(f64(wrist_pos), f64(wrist_quat), f64(fingertip_pos))
+    local = inverse_transform_points(f64(object_pos), f64(object_quat), world)
     ok = torch.isfinite(local).all(-1)
     d = object_sdf(parts, torch.nan_to_num(local).reshape(-1, 3).float()).reshape(ok.shape)
     return ((d < distance) & ok).numpy()

@@ -5,8 +5,8 @@ run path. `TeacherRunner` is rsl_rl's runner with the same rollout -> returns ->
 plus: a live progress bar (steps/s, mean reward, completion), a learning-curve CSV, atomic
 checkpoints every `save_every_s` seconds and at exit (Ctrl-C / SIGTERM included), a step count
 that continues across `--resume`, and a rollout storage of the models' split inputs (`model_inputs`: the tactile
-column split and log1p once per env step, not per PPO minibatch and epoch; no student-only obs groups). Multi-GPU: launch with `torchrun --nproc_per_node G -m dextag.cli
-train … --device cuda:<LOCAL_RANK>`; rsl_rl's runner reads WORLD_SIZE/RANK itself (rank 0 writes).
+column split and log1p once per env step, not per PPO minibatch and epoch; no student-only obs groups).
+Multi-GPU: launch with `torchrun --nproc_per_node G -m dextag.cli train … --device cuda:<LOCAL_RANK>`; rsl_rl's runner reads WORLD_SIZE/RANK itself (rank 0 writes).
 """
 
 from __future__ import annotations
